@@ -1,0 +1,3 @@
+from t2r_core.cli import main
+
+main()
