@@ -73,6 +73,29 @@ def json_option(f: Callable[..., Any]) -> Callable[..., Any]:
     return click.option("--json", "as_json", is_flag=True, callback=cb, expose_value=True, help="print JSON")(f)
 
 
+def parse_sets(items: tuple[str, ...] | list[str]) -> dict[str, Any]:
+    """``--set llm.model=gpt-4 --set trainer.seeds=[0,1]`` -> nested overrides (values parsed as JSON if they parse)."""
+    from t2r_core.config import _parse_env_value
+    from t2r_core.errors import ConfigError
+
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"--set {item!r}: expected KEY=VALUE, e.g. --set llm.model=gpt-4")
+        node = out
+        parts = key.strip().split(".")
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+        node[parts[-1]] = _parse_env_value(raw)
+    return out
+
+
+def set_option(f: Callable[..., Any]) -> Callable[..., Any]:
+    """``--set KEY=VALUE`` (repeatable): override any config key from the command line."""
+    return click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="override a config key")(f)
+
+
 def _build() -> click.Group:
     for area in AREAS:
         importlib.import_module(area).register(cli)

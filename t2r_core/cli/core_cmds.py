@@ -6,7 +6,7 @@ import json
 
 import click
 
-from t2r_core.cli import json_option
+from t2r_core.cli import json_option, parse_sets, set_option
 
 
 def _table(title: str, columns: list[str], rows: list[list[str]]) -> None:
@@ -75,11 +75,16 @@ def register(cli: click.Group) -> None:
         """Configuration."""
 
     @config.command("show")
+    @click.option("--llm", default=None, help="override llm.model")
+    @set_option
     @json_option
     @click.pass_obj
-    def config_show(state, as_json: bool) -> None:
+    def config_show(state, llm: str | None, sets: tuple[str, ...], as_json: bool) -> None:
         """The effective configuration (file < T2R_* env vars < flags)."""
-        cfg = state.config()
+        overrides = parse_sets(sets)
+        if llm:
+            overrides.setdefault("llm", {})["model"] = llm
+        cfg = state.config(overrides)
         if as_json:
             click.echo(json.dumps(cfg.to_dict(), indent=2))
             return

@@ -1,0 +1,1 @@
+"""Example text2reward plugin: Gymnasium's Pendulum."""
