@@ -73,6 +73,14 @@ class LexicalRetriever:
     def list(self, family: str | None = None) -> list[RewardExample]:
         return [e for e in self._entries.values() if family is None or e.family == family]
 
+    def rebuild(self) -> int:
+        """Re-seed from the installed adapters, keeping entries added from runs; return the entry count."""
+        kept = {k: e for k, e in self._entries.items() if e.provenance != "expert"}
+        self._entries = {ex.key: ex for ex in expert_examples()}
+        self._entries.update(kept)
+        self._save()
+        return len(self._entries)
+
     def query(
         self,
         instruction: str,

@@ -242,7 +242,14 @@ class LLMBackend(Protocol):
 
 @runtime_checkable
 class Retriever(Protocol):
-    """A pool of verified instruction–reward pairs."""
+    """A pool of verified instruction–reward pairs.
+
+    Optional capability (checked with ``hasattr``):
+
+    - ``rebuild() -> int``: re-seed from the installed adapters' expert rewards
+      and re-index everything, keeping entries added from runs; returns the
+      entry count. Idempotent.
+    """
 
     name: str
 
