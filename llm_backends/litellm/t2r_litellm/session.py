@@ -1,0 +1,1 @@
+"""Write a session file the core ``replay`` backend plays back (``llm.record`` / ``--record FILE``)."""
