@@ -67,7 +67,6 @@ def load_model(spec: str | None = None) -> Any:
 
         torch.set_num_threads(1)
         from sentence_transformers import SentenceTransformer
-
         from transformers.utils import logging as hf_logging
 
         target = resolve_model(canon)
