@@ -15,6 +15,7 @@ callbacks and, with ``llm.record``, appended to a replayable session file.
 from __future__ import annotations
 
 import os
+import re
 import threading
 import time
 from collections.abc import Callable, Mapping
@@ -486,9 +487,11 @@ def _retry_after(exc: BaseException) -> float | None:
         return None
 
 
+_NOISE = re.compile(r"^(?:litellm\.)?(?:\w+(?:Error|Exception)\s*[:-]\s*)+")
+
+
 def _short(text: str, limit: int = 300) -> str:
+    """The provider's own words, without litellm's repeated class-name prefixes."""
     text = " ".join(text.split())
-    for prefix in ("litellm.",):
-        if text.startswith(prefix):
-            text = text[len(prefix) :]
+    text = _NOISE.sub("", text) or text
     return text if len(text) <= limit else text[: limit - 3] + "..."
