@@ -171,8 +171,6 @@ class ChromaRetriever:
 
     # ------------------------------------------------------------------ store
     def _seed_examples(self) -> list[RewardExample]:
-        if not self._seed:
-            return []
         src = self._seed_source
         if src is None:
             from t2r_core.pool import expert_examples
@@ -212,8 +210,9 @@ class ChromaRetriever:
             md = coll.metadata or {}
             if md.get("t2r_embedding_model") != self.model or md.get("t2r_schema") != SCHEMA:
                 coll = self._recreate(client, coll)
+            if self._seed:
+                self._sync_seed(coll)
             self._coll = coll
-            self._sync_seed(coll)
             return coll
 
     def _retry(self, fn: Callable[[Any], Any]) -> Any:
@@ -273,14 +272,23 @@ class ChromaRetriever:
         self._set_meta(coll, t2r_seed_hash=h)
 
     def _recreate(self, client: Any, coll: Any | None) -> Any:
-        """Drop and recreate the collection, keeping the non-seed entries (re-embedded)."""
-        keep = [ex for ex, is_seed in self._entries(coll) if not is_seed] if coll is not None else []
+        """Drop and recreate the collection, re-embedding the entries kept.
+
+        Entries added from runs are kept; seed entries too when this handle
+        does not seed (``seed=False``), else the caller re-seeds.
+        """
+        from t2r_chroma.embedding import load_model
+
+        load_model(self.model)  # fail (ConfigError) before anything is dropped
+        rows = self._entries(coll) if coll is not None else []
         try:
             client.delete_collection(COLLECTION)
         except Exception:  # already gone (another handle rebuilt it)
             pass
         fresh = self._create(client)
-        self._upsert(fresh, keep, seed=False)
+        self._upsert(fresh, [ex for ex, is_seed in rows if not is_seed], seed=False)
+        if not self._seed:
+            self._upsert(fresh, [ex for ex, is_seed in rows if is_seed], seed=True)
         _remove_orphan_segments(self.path)
         return fresh
 
@@ -338,7 +346,8 @@ class ChromaRetriever:
             except Exception:
                 coll = None
             fresh = self._recreate(client, coll)
-            self._sync_seed(fresh, force=True)
+            if self._seed:
+                self._sync_seed(fresh, force=True)
             self._coll = fresh
             return int(fresh.count())
 
