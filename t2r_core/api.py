@@ -1,0 +1,190 @@
+"""The Python API: :class:`Text2Reward`.
+
+::
+
+    from t2r_core import Text2Reward
+
+    t2r = Text2Reward(llm="library", steps=40_000, seeds=[0, 1])
+    res = t2r.run("mujoco/hopper-move-forward")
+    print(res.success_rate, res.report_path)
+    res.curves[0]            # [EvalPoint(steps, success_rate, ...), ...]
+
+    t2r.train("mujoco/hopper-move-forward", reward="expert")   # or "oracle", or a file path / code
+    t2r.evaluate(res.id, episodes=20, video=True)
+    t2r.generate("mujoco/hopper-move-forward", instruction="Hop backwards.")
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from t2r_core.config import Config, load_config
+from t2r_core.pipeline import Pipeline, RunResult
+
+__all__ = ["Text2Reward", "RunResult"]
+
+# flat shortcuts -> config keys
+_SHORTCUTS = {
+    "llm": ("llm", "model"),
+    "model": ("llm", "model"),
+    "temperature": ("llm", "temperature"),
+    "trainer": ("trainer", "name"),
+    "steps": ("trainer", "total_steps"),
+    "total_steps": ("trainer", "total_steps"),
+    "seeds": ("trainer", "seeds"),
+    "hyperparams": ("trainer", "hyperparams"),
+    "eval_every": ("trainer", "eval_every"),
+    "eval_episodes": ("trainer", "eval_episodes"),
+    "checkpoint_every": ("trainer", "checkpoint_every"),
+    "video": ("trainer", "video"),
+    "device": ("trainer", "device"),
+}
+
+
+def _overrides(kw: Mapping[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in kw.items():
+        if v is None:
+            continue
+        if k in _SHORTCUTS:
+            sec, key = _SHORTCUTS[k]
+            out.setdefault(sec, {})[key] = v
+        else:  # a section dict ({"llm": {...}}) or a top-level key (runs_dir)
+            if isinstance(v, Mapping) and isinstance(out.get(k), dict):
+                out[k].update(v)
+            else:
+                out[k] = dict(v) if isinstance(v, Mapping) else v
+    return out
+
+
+class Text2Reward:
+    """Generate, train, evaluate and report, from Python.
+
+    ``config`` is a :class:`~t2r_core.config.Config` (or None to load
+    ``t2r.toml`` / ``config_path``); keyword overrides are either config
+    sections (``llm={"model": "gpt-4"}``) or shortcuts: ``llm``, ``trainer``,
+    ``steps``, ``seeds``, ``hyperparams``, ``eval_every``, ``eval_episodes``,
+    ``checkpoint_every``, ``video``, ``device``, ``runs_dir``.
+    """
+
+    def __init__(
+        self,
+        config: Config | None = None,
+        config_path: str | os.PathLike[str] | None = None,
+        *,
+        log: Callable[[str], None] | None = None,
+        progress: bool = False,
+        **overrides: Any,
+    ) -> None:
+        ov = _overrides(overrides)
+        if config is None:
+            config = load_config(config_path, overrides=ov)
+        elif ov:
+            config = Config.model_validate(_merge(config.to_dict(), ov))
+        self.config = config
+        self.log = log
+        self.progress = progress
+
+    def _pipeline(self, **overrides: Any) -> Pipeline:
+        cfg = self.config
+        ov = _overrides(overrides)
+        if ov:
+            cfg = Config.model_validate(_merge(cfg.to_dict(), ov))
+        return Pipeline(cfg, log=self.log, progress=self.progress)
+
+    # ---------------------------------------------------------------- stages
+    def generate(self, task: str, *, instruction: str | None = None, out_dir: str | os.PathLike[str] | None = None,
+                 **kw: Any) -> Any:
+        """One reward candidate for ``task`` (a :class:`~t2r_core.generation.GenerationResult`)."""
+        from t2r_core.generation import generate
+
+        pipe = self._pipeline()
+        spec, _ = pipe.task(task)
+        return generate(spec, config=pipe.config, instruction=instruction, out_dir=out_dir, log=self.log, **kw)
+
+    def train(
+        self,
+        task: str,
+        reward: str = "expert",
+        *,
+        seeds: Sequence[int] | None = None,
+        steps: int | None = None,
+        trainer: str | None = None,
+        **overrides: Any,
+    ) -> RunResult:
+        """Train on a given reward: ``"expert"``, ``"oracle"``, a file path, or reward source code."""
+        pipe = self._pipeline(seeds=list(seeds) if seeds is not None else None, steps=steps, trainer=trainer,
+                              **overrides)
+        source, code, path = reward_source(reward)
+        run = pipe.create_run(task, reward=source, reward_code=code, reward_file=path)
+        return pipe.execute(run)
+
+    def run(
+        self,
+        task: str,
+        *,
+        instruction: str | None = None,
+        llm: str | None = None,
+        seeds: Sequence[int] | None = None,
+        steps: int | None = None,
+        trainer: str | None = None,
+        **overrides: Any,
+    ) -> RunResult:
+        """generate -> validate -> train -> evaluate -> report."""
+        pipe = self._pipeline(llm=llm, seeds=list(seeds) if seeds is not None else None, steps=steps,
+                              trainer=trainer, **overrides)
+        run = pipe.create_run(task, reward="generate", instruction=instruction)
+        return pipe.execute(run)
+
+    def resume(self, run: str | os.PathLike[str]) -> RunResult:
+        """Continue a run that was interrupted (or killed), with the configuration it was started with."""
+        return resume(run, runs_dir=self.config.runs_dir, log=self.log, progress=self.progress)
+
+    def evaluate(self, run: str | os.PathLike[str], *, episodes: int | None = None, video: bool = False) -> dict:
+        """Evaluate a run's final policies afresh: ``{"success_rate", "success_std", "seeds", ...}``."""
+        return self._pipeline().evaluate_run(str(run), episodes=episodes, video=video)
+
+    def result(self, run: str | os.PathLike[str]) -> RunResult:
+        """The current state of a run."""
+        pipe = self._pipeline()
+        return pipe.result(pipe.store.open(str(run)))
+
+
+def resume(
+    ref: str | os.PathLike[str], *, runs_dir: str = "runs", log: Callable[[str], None] | None = None,
+    progress: bool = False,
+) -> RunResult:
+    """Resume a run with the configuration stored in its ``run.json``."""
+    from t2r_core.runs import RunStore
+
+    run = RunStore(runs_dir).open(str(ref))
+    cfg = Config.model_validate(run.data["config"])
+    cfg.runs_dir = str(run.path.parent)
+    return Pipeline(cfg, log=log, progress=progress).resume(str(run.path))
+
+
+def reward_source(reward: str) -> tuple[str, str | None, str | None]:
+    """``(source, code, path)`` for ``--reward``: ``oracle``, ``expert``, a file, or code."""
+    if reward in ("oracle", "expert"):
+        return reward, None, None
+    p = Path(reward)
+    if "\n" not in reward and p.is_file():
+        return "file", p.read_text(), str(p.resolve())
+    if "def compute_dense_reward" in reward:
+        return "file", reward, None
+    from t2r_core.errors import RunError
+
+    raise RunError(f"--reward must be 'oracle', 'expert' or a reward file; {reward!r} is none of them")
+
+
+def _merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for k, v in over.items():
+        if isinstance(v, Mapping) and isinstance(out.get(k), dict):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = v
+    return out
