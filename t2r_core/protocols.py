@@ -297,6 +297,7 @@ class TrainContext:
     progress: bool = False
     callbacks: list[Any] = field(default_factory=list)
     log: Callable[[str], None] = print
+    device: str = "cpu"  # torch device (config.trainer.device)
 
 
 @runtime_checkable

@@ -22,6 +22,7 @@ from t2r_core.errors import T2RError
 AREAS = [
     "t2r_core.cli.core_cmds",
     "t2r_core.cli.library",
+    "t2r_core.cli.training",
 ]
 
 
