@@ -3,13 +3,9 @@
 from __future__ import annotations
 
 import os
-import sys
 from collections.abc import Iterator
-from pathlib import Path
 
 import pytest
-
-sys.path.insert(0, str(Path(__file__).parent))
 
 # litellm must never fetch its cost map or catalogs in tests
 os.environ.setdefault("LITELLM_LOCAL_MODEL_COST_MAP", "True")
@@ -18,7 +14,7 @@ os.environ.setdefault("LITELLM_OFFLINE_MODE", "true")
 os.environ.setdefault("T2R_LITELLM_BACKOFF", "0.05")
 os.environ.setdefault("T2R_LITELLM_BACKOFF_MAX", "0.2")
 
-from fake_provider import FakeProvider  # noqa: E402
+from t2r_litellm.testing import FakeProvider  # noqa: E402  (after the env vars)
 
 
 @pytest.fixture

@@ -6,8 +6,8 @@ import socket
 import time
 
 import pytest
-from fake_provider import FakeProvider, Step
 from t2r_litellm.backend import LiteLLMBackend
+from t2r_litellm.testing import FakeProvider, Step
 
 from t2r_core.config import LLMConfig
 from t2r_core.errors import LLMError
@@ -111,6 +111,32 @@ def test_vllm_and_tgi_routes(provider: FakeProvider, model: str) -> None:
     (req,) = provider.chat_requests()
     assert req.path.endswith("/chat/completions")
     assert req.body["model"] == model.split("/", 1)[1]
+
+
+def test_bare_openai_names_get_priced_and_routed(provider: FakeProvider) -> None:
+    provider.push(Step(replies=["x", "y"]), Step(replies=["z"]))
+    gpt4 = _backend(provider, "gpt-4")
+    assert gpt4.complete(MESSAGES, n=2) == ["x", "y"]
+    assert provider.chat_requests()[0].body["model"] == "gpt-4"
+    assert gpt4.last_call.cost_usd is not None and gpt4.last_call.cost_usd > 0  # litellm's local price table
+    # a retired snapshot is no longer in litellm's table: still routed to OpenAI
+    paper = _backend(provider, "gpt-4", aliases={"gpt-4": "gpt-4-0314"})
+    assert paper.complete(MESSAGES) == ["z"]
+    assert provider.chat_requests()[1].body["model"] == "gpt-4-0314"
+    assert paper.last_call.requested == "gpt-4" and paper.last_call.model == "gpt-4-0314"
+
+
+@pytest.mark.parametrize("model", ["claude-3-haiku-20240307", "anthropic/claude-3-5-sonnet-20240620"])
+def test_anthropic_route(provider: FakeProvider, model: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("ANTHROPIC_API_KEY", "sk-ant-test")
+    provider.push(Step(replies=["from claude"]), Step(replies=["again"]))
+    backend = _backend(provider, model, v1=False)
+    assert backend.complete(MESSAGES, n=2) == ["from claude", "again"]  # no native n: two requests
+    reqs = provider.chat_requests()
+    assert [r.path for r in reqs] == ["/v1/messages"] * 2
+    assert reqs[0].headers["x-api-key"] == "sk-ant-test"
+    assert reqs[0].body["model"] == model.split("/")[-1]
+    assert backend.last_call.prompt_tokens > 0
 
 
 def test_401_is_not_retried_and_says_what_to_set(provider: FakeProvider) -> None:

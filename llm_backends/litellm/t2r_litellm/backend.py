@@ -18,6 +18,7 @@ import os
 import re
 import threading
 import time
+import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -43,6 +44,8 @@ def import_litellm() -> Any:
     with _import_lock:
         for key, value in OFFLINE_ENV.items():
             os.environ.setdefault(key, value)
+        # pydantic's note about litellm's own ReadOnly TypedDicts (Ollama) is noise for our users
+        warnings.filterwarnings("ignore", message=r".*using the `ReadOnly` qualifier", category=UserWarning)
         import litellm
 
         litellm.suppress_debug_info = True
@@ -302,7 +305,7 @@ class LiteLLMBackend:
     ) -> list[str]:
         """One HTTP request (with our retries); returns its choices' texts."""
         kwargs: dict[str, Any] = {
-            "model": self.route.model,
+            "model": self.route.call_model,
             "messages": rec.messages,
             "temperature": temperature,
             "timeout": self.config.timeout,
@@ -360,8 +363,10 @@ class LiteLLMBackend:
             rec.total_tokens += int(getattr(usage, "total_tokens", 0) or 0)
         cost: float | None = None
         hidden = getattr(resp, "_hidden_params", None) or {}
-        if isinstance(hidden, Mapping) and hidden.get("response_cost") is not None:
-            cost = float(hidden["response_cost"])
+        if isinstance(hidden, Mapping) and "response_cost" in hidden:
+            # litellm already priced the response (None: it does not know the model's price)
+            raw = hidden["response_cost"]
+            cost = float(raw) if raw is not None else None
         else:
             try:
                 cost = float(litellm.completion_cost(completion_response=resp))

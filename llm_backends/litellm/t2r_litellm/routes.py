@@ -194,6 +194,18 @@ class Route:
     def is_alias(self) -> bool:
         return self.requested != self.model
 
+    @property
+    def call_model(self) -> str:
+        """The string handed to ``litellm.completion``: bare names get their provider prefix.
+
+        litellm infers the provider of a bare name from its price table only, and
+        retired snapshots such as ``gpt-4-0314`` are no longer in it.
+        """
+        head, sep, _ = self.model.partition("/")
+        if sep and head.lower() in PROVIDERS:
+            return self.model
+        return f"{self.provider}/{self.model}"
+
 
 def resolve(model: str, aliases: Mapping[str, str] | None = None) -> Route:
     """Resolve aliases (config first, then built-in; chains of aliases are followed)."""

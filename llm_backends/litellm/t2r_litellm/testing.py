@@ -1,7 +1,8 @@
-"""A small scripted LLM provider over real HTTP on 127.0.0.1 (ephemeral port).
+"""A small scripted LLM provider over real HTTP on 127.0.0.1 (ephemeral port), for tests and benchmarks.
 
 Speaks the OpenAI chat-completions API (``POST /v1/chat/completions``, with
-``n``, ``usage``) and Ollama's API (``POST /api/chat``, ``POST /api/generate``).
+``n``, ``usage``), Ollama's API (``POST /api/chat``, ``POST /api/generate``) and
+Anthropic's messages API (``POST /v1/messages``).
 Tests queue responses with :meth:`FakeProvider.push`; with nothing queued the
 server answers ``default_reply``. Every request is kept in ``requests``.
 """
@@ -9,6 +10,7 @@ server answers ``default_reply``. Every request is kept in ``requests``.
 from __future__ import annotations
 
 import json
+import socket
 import threading
 from collections import deque
 from dataclasses import dataclass, field
@@ -70,6 +72,11 @@ class FakeProvider:
             def log_message(self, *args: Any) -> None:  # quiet
                 pass
 
+            def setup(self) -> None:
+                super().setup()
+                # headers and body go out as two writes: without this, Nagle + delayed ACK add 40 ms
+                self.connection.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+
             def do_GET(self) -> None:
                 if self.path.rstrip("/").endswith("/models") or self.path.startswith("/api/tags"):
                     self._json(200, {"object": "list", "data": [{"id": "test-model", "object": "model"}], "models": []})
@@ -99,6 +106,8 @@ class FakeProvider:
                     self._json(200, _ollama_chat(body, replies[0]))
                 elif self.path.startswith("/api/generate"):
                     self._json(200, _ollama_generate(body, replies[0]))
+                elif self.path.rstrip("/").endswith("/v1/messages"):
+                    self._json(200, _anthropic_messages(body, replies[0]))
                 elif self.path.rstrip("/").endswith("/chat/completions"):
                     n = int(body.get("n") or 1)
                     if step.max_choices is not None:
@@ -189,4 +198,18 @@ def _ollama_generate(body: dict[str, Any], text: str) -> dict[str, Any]:
         "done_reason": "stop",
         "prompt_eval_count": _prompt_tokens(body),
         "eval_count": _words(text),
+    }
+
+
+def _anthropic_messages(body: dict[str, Any], text: str) -> dict[str, Any]:
+    prompt = _prompt_tokens(body) + (_words(str(body.get("system", ""))) if body.get("system") else 0)
+    return {
+        "id": "msg_fake",
+        "type": "message",
+        "role": "assistant",
+        "model": body.get("model", "claude"),
+        "content": [{"type": "text", "text": text}],
+        "stop_reason": "end_turn",
+        "stop_sequence": None,
+        "usage": {"input_tokens": prompt, "output_tokens": _words(text)},
     }
