@@ -13,7 +13,7 @@ from typing import Any
 from chromadb.api.types import Documents, EmbeddingFunction, Embeddings, Space
 from chromadb.utils.embedding_functions import register_embedding_function
 
-from t2r_chroma.embedding import encode, model_spec
+from t2r_chroma.embedding import encode, encode_query, model_spec
 
 EF_NAME = "t2r_sentence_transformer"
 
@@ -27,6 +27,10 @@ class T2REmbeddingFunction(EmbeddingFunction[Documents]):
 
     def __call__(self, input: Documents) -> Embeddings:
         return encode(list(input), self.model)
+
+    def embed_query(self, input: Documents) -> Embeddings:
+        """Query embeddings, cached per process (the same instruction is asked again every iteration)."""
+        return encode_query(list(input), self.model)
 
     @staticmethod
     def name() -> str:

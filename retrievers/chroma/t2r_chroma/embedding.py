@@ -15,17 +15,28 @@ from __future__ import annotations
 
 import os
 import threading
+from collections import OrderedDict
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-__all__ = ["DEFAULT_MODEL", "MINILM_ALIASES", "model_spec", "resolve_model", "load_model", "encode"]
+__all__ = [
+    "DEFAULT_MODEL",
+    "MINILM_ALIASES",
+    "model_spec",
+    "resolve_model",
+    "load_model",
+    "encode",
+    "encode_query",
+]
 
 DEFAULT_MODEL = "all-MiniLM-L6-v2"
 MINILM_ALIASES = frozenset({"all-MiniLM-L6-v2", "sentence-transformers/all-MiniLM-L6-v2", "minilm"})
 
 _MODELS: dict[str, Any] = {}
 _LOCK = threading.Lock()
+_QUERY_CACHE: OrderedDict[tuple[str, str], Any] = OrderedDict()
+_QUERY_CACHE_SIZE = 512
 
 
 def model_spec(spec: str | None) -> str:
@@ -106,3 +117,31 @@ def encode(texts: Sequence[str], spec: str | None = None) -> list[list[float]]:
             show_progress_bar=False,
         )
     return [v.astype("float32") for v in vecs]
+
+
+def encode_query(texts: Sequence[str], spec: str | None = None) -> list[Any]:
+    """Like :func:`encode`, with a per-process LRU cache of query embeddings.
+
+    The same instruction is queried again at every iteration and repair round
+    of a run; its embedding is computed once.
+    """
+    canon = model_spec(spec)
+    out: list[Any] = [None] * len(texts)
+    missing = []
+    with _LOCK:
+        for i, t in enumerate(texts):
+            v = _QUERY_CACHE.get((canon, t))
+            if v is None:
+                missing.append(i)
+            else:
+                _QUERY_CACHE.move_to_end((canon, t))
+                out[i] = v
+    if missing:
+        vecs = encode([texts[i] for i in missing], canon)
+        with _LOCK:
+            for i, v in zip(missing, vecs):
+                out[i] = v
+                _QUERY_CACHE[(canon, texts[i])] = v
+            while len(_QUERY_CACHE) > _QUERY_CACHE_SIZE:
+                _QUERY_CACHE.popitem(last=False)
+    return out
