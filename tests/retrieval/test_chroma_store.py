@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import fnmatch
 import re
 
 import pytest
@@ -193,3 +194,25 @@ def test_switching_to_an_unloadable_model_loses_nothing(tmp_path, examples):
     with pytest.raises(ConfigError):
         ChromaRetriever(path, embedding_model="no-such-org/no-such-model", seed_examples=examples).list()
     assert ChromaRetriever(path, seed_examples=examples).list() == before
+
+
+@pytest.mark.parametrize(
+    ("task", "nearest"),
+    [
+        ("mujoco/hopper-back-flip", "mujoco/hopper-front-flip"),
+        ("mujoco/ant-move-forward", "mujoco/ant-*"),  # the same robot (and abstraction) first
+        ("metaworld/drawer-open", "metaworld/drawer-close"),
+        ("metaworld/window-open", "metaworld/window-close"),
+    ],
+)
+def test_paper_tasks_retrieve_their_sibling(tmp_path_factory, task, nearest):
+    """With the installed adapters' expert rewards, a task's nearest other same-family entry is its sibling."""
+    from t2r_core.plugins import get_registry
+
+    reg = get_registry()
+    if task not in reg.tasks:
+        pytest.skip(f"{task.split('/')[0]} adapter not installed")
+    spec, _ = reg.task(task)
+    r = ChromaRetriever(tmp_path_factory.mktemp("pool"))
+    (hit,) = r.query(spec.instruction, family=spec.family, exclude_task=task)
+    assert fnmatch.fnmatch(hit.example.task_id, nearest)
