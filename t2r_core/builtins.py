@@ -13,3 +13,23 @@ def register_retrievers(register):
         return LexicalRetriever(config.path if config is not None else None)
 
     register("lexical", lexical, description="TF-IDF over instructions; no dependencies")
+
+
+@hookimpl
+def register_llm_backends(register):
+    def library(config):
+        from t2r_core.generation_backends import LibraryBackend
+
+        return LibraryBackend(config)
+
+    def replay(config):
+        from t2r_core.generation_backends import ReplayBackend
+
+        return ReplayBackend(config)
+
+    register(
+        "library",
+        library,
+        description="offline default: reuses the best-matching verified reward of the pool (says so; no LLM is asked)",
+    )
+    register("replay", replay, description="plays back a recorded session file (llm.replay)")

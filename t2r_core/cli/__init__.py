@@ -23,6 +23,7 @@ AREAS = [
     "t2r_core.cli.core_cmds",
     "t2r_core.cli.library",
     "t2r_core.cli.training",
+    "t2r_core.cli.generation",
 ]
 
 
