@@ -199,3 +199,27 @@ def test_rgb_rendering(ab, tasks):
     assert isinstance(frame, np.ndarray) and frame.ndim == 3 and frame.shape[2] == 3
     assert frame.std() > 0
     env.close()
+
+
+@pytest.mark.parametrize("name", ["hopper-front-flip", "ant-lie-down"])
+def test_is_healthy_is_gymnasiums_test(ab, tasks, name):
+    env = ab.make_env(tasks[name], seed=0)
+    view = ab.view(env)
+    u = env.unwrapped
+    q0, v0 = u.data.qpos.copy(), u.data.qvel.copy()
+    hopper = name.startswith("hopper")
+    edits = (
+        [(1, 0.69, None), (1, 0.71, None), (2, 0.21, None), (2, -0.19, None), (4, 101.0, None), (None, None, 150.0)]
+        if hopper
+        else [(2, 0.19, None), (2, 0.2, None), (2, 1.01, None), (7, np.inf, None), (None, None, np.nan)]
+    )
+    for qi, qv, vv in edits:
+        q, v = q0.copy(), v0.copy()
+        if qi is not None:
+            q[qi] = qv
+        if vv is not None:
+            v[-1] = vv
+        u.data.qpos[:] = q
+        u.data.qvel[:] = v
+        assert view.robot.is_healthy == bool(u.is_healthy), (qi, qv, vv)
+    env.close()

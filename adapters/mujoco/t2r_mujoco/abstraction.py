@@ -23,7 +23,8 @@ KNOWLEDGE: dict[str, str] = {
         "- Forward is +x: reward the torso's x velocity (self.robot.torso.velocity[0]) to move forward.\n"
         "- Arrays on self are live views of the simulator; use .copy() before keeping one in an attribute "
         "of self across steps (e.g. self.last_position = self.robot.torso.position.copy()).\n"
-        "- self.time is 0 right after a reset: reward code can use it to detect a new episode.\n"
+        "- self.time is the simulated time since the last reset; the first reward call of an episode sees "
+        "self.time == self.dt, so `if self.time < 1.5 * self.dt:` detects a new episode (reset your own state).\n"
         "- Rewards of a few units per step work well; penalise large actions lightly "
         "(e.g. 1e-3 * np.sum(np.square(action)))."
     ),

@@ -21,7 +21,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
-import numpy as np
 
 from t2r_mujoco.tasks import CRITERIA
 
@@ -44,7 +43,7 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % _TWO_PI - math.pi
 
 
-@dataclass
+@dataclass(slots=True)
 class State:
     """What the criteria read from the simulator at one step."""
 
@@ -55,7 +54,7 @@ class State:
     up_z: float = 1.0  # Ant: z of the torso's up axis
     speed: float = 0.0  # torso linear speed (m/s)
     foot_z: float = 0.0  # Ant: height of the front-right foot tip (m)
-    healthy: bool = True
+    healthy: bool = True  # gymnasium's healthy test; evaluated at final steps only (no criterion reads it before)
     final: bool = False  # this step ends the episode by its time limit (truncation, not a fall)
 
 
@@ -264,6 +263,9 @@ class TrackerWrapper(gym.Wrapper):
             from t2r_mujoco.views import AntLeg
 
             self._fr_leg = AntLeg(self._model, self._data, "4", self._model.geom("floor").id)
+        from t2r_mujoco.views import ant_healthy_test, hopper_healthy_test
+
+        self._healthy = hopper_healthy_test(env) if self._hopper else ant_healthy_test(env)
         self.episode_success = False
 
     def state(self, final: bool = False) -> State:
@@ -273,25 +275,26 @@ class TrackerWrapper(gym.Wrapper):
         """
         d = self._data
         self._mj_kinematics(self._model, d)
-        q, v = d.qpos, d.qvel
         if self._hopper:
+            x, z, pitch = d.qpos[:3].tolist()
+            vx, vz = d.qvel[:2].tolist()
             return State(
-                x=float(q[0]),
-                z=float(q[1]),
-                pitch=float(q[2]),
-                speed=math.hypot(v[0], v[1]),
-                healthy=bool(self._u.is_healthy),
+                x=x,
+                z=z,
+                pitch=pitch,
+                speed=math.hypot(vx, vz),
+                healthy=self._healthy() if final else True,
                 final=final,
             )
-        w, qx, qy, _qz = q[3:7]
+        x, y, z, w, qx, qy, qz = d.qpos[:7].tolist()
         return State(
-            x=float(q[0]),
-            y=float(q[1]),
-            z=float(q[2]),
-            up_z=float(1.0 - 2.0 * (qx * qx + qy * qy) / float(np.dot(q[3:7], q[3:7]))),
-            speed=float(np.linalg.norm(v[0:3])),
+            x=x,
+            y=y,
+            z=z,
+            up_z=1.0 - 2.0 * (qx * qx + qy * qy) / (w * w + qx * qx + qy * qy + qz * qz),
+            speed=math.sqrt(sum(c * c for c in d.qvel[:3].tolist())),
             foot_z=float(self._fr_leg.foot_position[2]),
-            healthy=bool(self._u.is_healthy),
+            healthy=self._healthy() if final else True,
             final=final,
         )
 

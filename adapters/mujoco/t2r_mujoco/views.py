@@ -47,6 +47,37 @@ def _in_contact(data: Any, geoms: np.ndarray, other: int) -> bool:
     return bool(np.any((np.isin(a, geoms) & (b == other)) | (np.isin(b, geoms) & (a == other))))
 
 
+def hopper_healthy_test(env: Any) -> Any:
+    """A fast copy of gymnasium Hopper's ``is_healthy`` (same ranges, read from the env)."""
+    u = env.unwrapped
+    qpos, qvel = u.data.qpos, u.data.qvel
+    zlo, zhi = u._healthy_z_range
+    alo, ahi = u._healthy_angle_range
+    slo, shi = u._healthy_state_range
+
+    def healthy() -> bool:
+        q = qpos.tolist()
+        if not (zlo < q[1] < zhi and alo < q[2] < ahi):
+            return False
+        return all(slo < x < shi for x in q[2:]) and all(slo < x < shi for x in qvel.tolist())
+
+    return healthy
+
+
+def ant_healthy_test(env: Any) -> Any:
+    """A fast copy of gymnasium Ant's ``is_healthy`` (same z range, read from the env)."""
+    u = env.unwrapped
+    qpos, qvel = u.data.qpos, u.data.qvel
+    zlo, zhi = u._healthy_z_range
+    isfinite = math.isfinite
+
+    def healthy() -> bool:
+        q = qpos.tolist()
+        return zlo <= q[2] <= zhi and all(map(isfinite, q)) and all(map(isfinite, qvel.tolist()))
+
+    return healthy
+
+
 class Joint:
     """A hinge joint: angle, angular velocity, limits."""
 
@@ -116,6 +147,7 @@ class HopperRobot:
         self._foot_geom = np.array([model.geom("foot_geom").id])
         self._floor = model.geom("floor").id
         self.foot_position = ro(data.geom_xpos[self._foot_geom[0]])
+        self._healthy = hopper_healthy_test(env)
 
     @property
     def foot_contact(self) -> bool:
@@ -123,7 +155,7 @@ class HopperRobot:
 
     @property
     def is_healthy(self) -> bool:
-        return bool(self._env.is_healthy)
+        return self._healthy()
 
 
 class HopperView:
@@ -232,10 +264,11 @@ class AntRobot:
         self.legs = [self.front_left, self.front_right, self.back_left, self.back_right]
         self.joint_angles = ro(data.qpos[7:15])
         self.joint_velocities = ro(data.qvel[6:14])
+        self._healthy = ant_healthy_test(env)
 
     @property
     def is_healthy(self) -> bool:
-        return bool(self._env.is_healthy)
+        return self._healthy()
 
 
 class AntView:

@@ -7,5 +7,5 @@ def compute_dense_reward(self, action) -> float:
     low = -3.0 * max(0.0, torso.position[2] - 0.36)
     still = -0.5 * float(np.linalg.norm(torso.velocity)) - 0.1 * float(np.linalg.norm(torso.angular_velocity))
     level = torso.up_z
-    effort = -0.05 * float(np.sum(np.square(action)))
+    effort = -0.05 * float(np.dot(action, action))
     return 1.0 + low + still + level + effort

@@ -7,5 +7,5 @@ def compute_dense_reward(self, action) -> float:
     sideways = -0.5 * abs(torso.velocity[1])
     alive = 1.0 if self.robot.is_healthy else 0.0
     upright = 0.5 * torso.up_z
-    effort = -0.05 * float(np.sum(np.square(action)))
+    effort = -0.05 * float(np.dot(action, action))
     return 2.0 * forward + sideways + alive + upright + effort

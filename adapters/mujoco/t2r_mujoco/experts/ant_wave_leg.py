@@ -6,7 +6,7 @@ import numpy as np
 def compute_dense_reward(self, action) -> float:
     robot = self.robot
     torso = robot.torso
-    if self.time <= self.dt or not hasattr(self, "start_xy"):
+    if self.time < 1.5 * self.dt or not hasattr(self, "start_xy"):
         # first step of an episode: remember where the torso started
         self.start_xy = torso.position[:2].copy()
     drift = float(np.linalg.norm(torso.position[:2] - self.start_xy))
@@ -17,5 +17,5 @@ def compute_dense_reward(self, action) -> float:
     # the other three legs keep the body level and in place
     stay = -2.0 * drift - float(np.linalg.norm(torso.velocity[:2]))
     level = torso.up_z
-    effort = -0.01 * float(np.sum(np.square(action)))
+    effort = -0.01 * float(np.dot(action, action))
     return 1.0 + track + stay + level + effort

@@ -8,7 +8,7 @@ def compute_dense_reward(self, action) -> float:
     rotation = -torso.pitch_unwrapped  # > 0: rotated backward; 2*pi = one full back flip
     height = torso.position[2]
     spin = -torso.angular_velocity[1]  # > 0 = rotating backward
-    effort = -1e-3 * float(np.sum(np.square(action)))
+    effort = -1e-3 * float(np.dot(action, action))
     if rotation < 2 * math.pi:
         # rotate backward as fast as possible; a high torso leaves room to turn
         return 2.0 * min(rotation, 2 * math.pi) / (2 * math.pi) + 0.5 * spin + height + effort
