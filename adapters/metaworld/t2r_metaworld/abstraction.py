@@ -6,6 +6,7 @@ imported inside the methods that build envs or views.
 
 from __future__ import annotations
 
+import os
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from functools import cache
@@ -80,6 +81,8 @@ class MetaWorldAbstraction:
         draws. ``render_mode="rgb_array"`` renders from an upright free camera.
         Extra keyword arguments (``width``, ``height``) go to MetaWorld.
         """
+        if render_mode is not None and not os.environ.get("DISPLAY"):
+            os.environ.setdefault("MUJOCO_GL", "egl")  # headless offscreen rendering
         import gymnasium as gym
         import metaworld  # noqa: F401  (registers Meta-World/MT1)
 

@@ -25,13 +25,13 @@ from t2r_metaworld.tasks import MetaWorldTask
 
 __all__ = ["MetaWorldStateWrapper", "EnvView", "make_view", "find_state_wrapper", "CAMERA"]
 
-# An upright free camera looking at the table from the front-left of the robot
-# (MetaWorld 3.1.1's corner cameras render upside down).
+# An upright free camera looking over the robot's right shoulder at the task
+# objects (MetaWorld 3.1.1's corner cameras render upside down).
 CAMERA: dict[str, Any] = {
-    "lookat": np.array([0.0, 0.65, 0.12]),
-    "distance": 1.55,
-    "azimuth": 135.0,
-    "elevation": -25.0,
+    "lookat": np.array([0.0, 0.78, 0.15]),
+    "distance": 1.2,
+    "azimuth": 140.0,
+    "elevation": -30.0,
 }
 
 # kind -> the body whose pose gives `position` / `quaternion` (and whose joint gives the joint value)
