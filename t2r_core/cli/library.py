@@ -26,20 +26,10 @@ __all__ = ["register", "resolve_retriever", "example_from_run"]
 
 
 def resolve_retriever(config: Any) -> Any:
-    """The retriever ``config`` selects (``config`` is a :class:`t2r_core.config.Config`)."""
-    try:
-        from t2r_core.generation import make_retriever  # the generation pipeline's resolver, when present
-    except ImportError:
-        make_retriever = None
-    if make_retriever is not None:
-        return make_retriever(config)
-    from t2r_core.plugins import get_registry
+    """The retriever ``config`` selects: :func:`t2r_core.generation.make_retriever`, as prompts use."""
+    from t2r_core.generation import make_retriever
 
-    reg = get_registry()
-    name = config.retriever.name
-    if name == "auto":
-        name = "chroma" if "chroma" in reg.retrievers else "lexical"
-    return reg.retriever(name).factory(config.retriever)
+    return make_retriever(config)
 
 
 # ---------------------------------------------------------------- runs -> examples
