@@ -519,11 +519,11 @@ def _to_float(value: Any) -> float:
 def _to_vector(value: Any) -> Any:
     """A batched reward: a 1-D tensor/array of per-env rewards."""
     shape = getattr(value, "shape", None)
-    if shape is None:
-        if isinstance(value, bool | int | float):
-            return float(value)
+    if shape is None or len(shape) == 0:
         raise RewardCodeError(
-            "syntax_or_shape", f"a batched reward must return a tensor of per-env rewards, got {type(value).__name__}"
+            "syntax_or_shape",
+            f"a batched reward must return a tensor of per-env rewards (shape (num_envs,)), got a scalar "
+            f"{type(value).__name__}; do not reduce over the envs",
         )
     if len(shape) == 2 and shape[-1] == 1:
         value = value.reshape(-1)

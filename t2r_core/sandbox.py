@@ -91,6 +91,7 @@ class SandboxWorker:
         self.info: dict[str, Any] = {}
         self.restarts = 0
         self._buf = b""
+        self._eof = False
         self._stderr: Any = None
         self._warm: set[str] = set()
         self._lock = threading.Lock()
@@ -199,7 +200,8 @@ class SandboxWorker:
             return ""
 
     def _read(self, deadline: float) -> dict[str, Any] | None:
-        """The next JSON message, or None on deadline / EOF."""
+        """The next JSON message, or None on deadline / EOF (``self._eof`` tells which)."""
+        self._eof = False
         assert self.proc is not None and self.proc.stdout is not None
         fd = self.proc.stdout.fileno()
         while b"\n" not in self._buf:
@@ -211,6 +213,7 @@ class SandboxWorker:
                 return None
             chunk = os.read(fd, 65536)
             if not chunk:
+                self._eof = True
                 return None
             self._buf += chunk
         line, self._buf = self._buf.split(b"\n", 1)
@@ -255,7 +258,7 @@ class SandboxWorker:
             while True:
                 msg = self._read(deadline)
                 if msg is None:
-                    if self.alive:  # missed a deadline: kill it, it restarts on the next request
+                    if not self._eof and self.alive:  # missed a deadline: kill it, it restarts on the next request
                         self._kill(self.proc)
                         return self._timed_out(phase, call_timeout)
                     return self._died(phase, call_timeout)
@@ -574,8 +577,6 @@ def _probe(proto: _Proto, req: dict[str, Any], envs: dict[str, Any], limits: _Li
                 }
             if batched:
                 arr = np.asarray(value.detach().cpu().numpy() if hasattr(value, "detach") else value, dtype=float)
-                if arr.ndim == 0:
-                    arr = np.full((num_envs or 1,), float(arr))
                 if num_envs and arr.shape != (num_envs,):
                     return {
                         "valid": False,
