@@ -138,6 +138,8 @@ def example_from_run(
         if iteration is not None and not its:
             raise RunError(f"run {run_id} has no iterations")
         p = run_dir / "reward.py"
+        if not p.is_file() and its and all(it.get("reward_source") in ("oracle", "env") for it in its):
+            raise RunError(f"run {run_id} trained on the environment's own reward: there is no reward code to add")
         if not p.is_file():
             raise RunError(f"run {run_id}: no reward.py (looked in {run_dir} and its iter-N/ folders)")
         code_path = p

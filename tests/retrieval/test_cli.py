@@ -145,3 +145,54 @@ def test_auto_selects_chroma(cli, tmp_path, monkeypatch):
     assert resolve_retriever(cfg).name == "chroma"
     cfg = load_config(overrides={"retriever": {"name": "lexical", "path": str(tmp_path / "p")}}, environ={})
     assert resolve_retriever(cfg).name == "lexical"
+
+
+def test_add_reads_the_evaluate_stage(t2r, tmp_path):
+    """The pipeline records the mean final success rate in the iteration's evaluate stage."""
+    run = _store_run(tmp_path)
+    run.set_stage(1, "evaluate", "done", success_rate=0.95, success_std=0.05)
+    out = json.loads(t2r("library", "add", run.id, "--json").output)["added"]
+    assert out["success_rate"] == pytest.approx(0.95) and "1 - float" in out["code"]
+
+
+def test_add_refuses_an_oracle_run(t2r, tmp_path):
+    from t2r_core.runs import RunStore
+
+    run = RunStore(tmp_path / "runs").create(task_id="mujoco/hopper-move-forward", config={}, kind="train")
+    run.add_iteration(reward_source="oracle", instruction="Control the Hopper to move in the forward direction.")
+    assert "own reward" in t2r("library", "add", run.id, "--force", code=1).output
+
+
+@pytest.mark.slow
+def test_add_a_real_pipeline_run(tmp_path):
+    """``t2r run`` (library reward, a few hundred steps), then ``t2r library add latest``: in separate processes."""
+    import os
+    import subprocess
+    import sys
+
+    from t2r_core.plugins import get_registry
+
+    reg = get_registry()
+    task = next((t for t in ("pendulum/swing-up", "mujoco/hopper-move-forward") if t in reg.tasks), None)
+    if task is None or not reg.trainers:
+        pytest.skip("needs an adapter with a short task and a trainer")
+    env = dict(os.environ, T2R_RETRIEVER__PATH=str(tmp_path / "pool"), OMP_NUM_THREADS="1", MUJOCO_GL="egl")
+    env.pop("T2R_CONFIG", None)
+    t2r = [sys.executable, "-m", "t2r_core"]
+    run = subprocess.run(
+        [*t2r, "run", task, "--llm", "library", "--steps", "512", "--eval-every", "256", "--episodes", "1",
+         "--no-video", "--no-progress"],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600,
+    )
+    assert run.returncode == 0, run.stderr[-3000:]
+    add = subprocess.run([*t2r, "library", "add", "latest", "--force", "--json"], cwd=tmp_path, env=env,
+                         capture_output=True, text=True, timeout=300)
+    assert add.returncode == 0, add.stderr[-3000:]
+    added = json.loads(add.stdout)["added"]
+    (run_dir,) = [p for p in (tmp_path / "runs").iterdir() if (p / "run.json").is_file()]
+    assert added["provenance"] == f"run:{run_dir.name}" and added["task_id"] == task
+    assert added["code"] == (run_dir / "iter-1" / "reward.py").read_text()
+    assert added["success_rate"] is not None
+    listed = subprocess.run([*t2r, "library", "list", "--json"], cwd=tmp_path, env=env, capture_output=True,
+                            text=True, timeout=300)
+    assert any(e["id"] == added["id"] for e in json.loads(listed.stdout))
