@@ -636,7 +636,11 @@ class RewardFunction:
             self.last_terms = None
             if value - value == 0.0:
                 return value
-            raise RewardCodeError("non_finite", f"compute_dense_reward returned {value}; rewards must be finite")
+            raise RewardCodeError(
+                "non_finite",
+                f"compute_dense_reward returned a non-finite value ({value}); guard divisions and logs "
+                "(e.g. np.clip, + 1e-8)",
+            )
         terms = None
         if isinstance(value, tuple) and len(value) == 2 and isinstance(value[1], Mapping):
             value, raw_terms = value

@@ -56,10 +56,13 @@ class Env:
     self.dt : float  # seconds per step
     def distance_to_goal(self) -> float:  # |agent - goal|
 """
-FRAGILE_DESCRIPTION = DESCRIPTION + """\
+FRAGILE_DESCRIPTION = (
+    DESCRIPTION
+    + """\
     def crash(self) -> float:  # kills the process (tests the sandbox restart)
     def spawn(self) -> float:  # forks a process (refused in the sandbox)
 """
+)
 BATCHED_DESCRIPTION = """\
 class Agents:
     self.position : torch.Tensor[(B, 2)]  # x, y of each point (m)

@@ -150,7 +150,10 @@ def test_scipy_chains_stay_inside_the_allowed_modules():
         ("def compute_dense_reward(self):\n    return 0.0\n", "wrong parameters"),
         ("def compute_dense_reward(action, self):\n    return 0.0\n", "wrong parameters"),
         ("def compute_dense_reward(self, action, obs):\n    return 0.0\n", "wrong parameters"),
-        ("def compute_dense_reward(self, action):\n    return 0.0\ndef compute_dense_reward(self, action):\n    return 1.0\n", "2 times"),
+        (
+            "def compute_dense_reward(self, action):\n    return 0.0\ndef compute_dense_reward(self, action):\n    return 1.0\n",
+            "2 times",
+        ),
         ("class R:\n    def compute_dense_reward(self, action):\n        return 0.0\n", "module-level"),
         ("async def compute_dense_reward(self, action):\n    return 0.0\n", "forbidden"),
     ],

@@ -43,7 +43,9 @@ def test_whole_reply_is_code():
 
 def test_several_blocks_keeps_the_function_and_its_helpers():
     helpers = "import numpy as np\n\nSCALE = 2.0\n\ndef _dist(a, b):\n    return float(np.linalg.norm(a - b)) * SCALE\n"
-    main = "def compute_dense_reward(self, action) -> float:\n    return -_dist(self.agent.position, self.goal.position)\n"
+    main = (
+        "def compute_dense_reward(self, action) -> float:\n    return -_dist(self.agent.position, self.goal.position)\n"
+    )
     unrelated = "def plot_something():\n    pass\n"
     reply = f"Helpers first:\n```python\n{helpers}```\nThen:\n```python\n{main}```\nAnd:\n```python\n{unrelated}```"
     code = extract_code(reply)
@@ -60,7 +62,9 @@ def test_several_versions_takes_the_last():
     assert extract_code(reply) == FN
 
 
-@pytest.mark.parametrize("reply", ["", "   ", "I cannot help with that.", "The reward should be the distance to the goal."])
+@pytest.mark.parametrize(
+    "reply", ["", "   ", "I cannot help with that.", "The reward should be the distance to the goal."]
+)
 def test_prose_without_code_is_no_code(reply):
     with pytest.raises(RewardCodeError) as ei:
         extract_code(reply)

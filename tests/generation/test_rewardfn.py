@@ -73,14 +73,21 @@ def test_state_on_self_persists_between_calls(view):
 
 @pytest.mark.parametrize(
     "lines,needle",
-    [("return np.zeros(3)", "shape (3,)"), ("return None", "returned None"), ("return 'a'", "str"), ("return 1j", "complex")],
+    [
+        ("return np.zeros(3)", "shape (3,)"),
+        ("return None", "returned None"),
+        ("return 'a'", "str"),
+        ("return 1j", "complex"),
+    ],
 )
 def test_wrong_return_types_are_shape_errors(view, lines, needle):
     e = raises(fn(lines), view)
     assert e.error_type == "syntax_or_shape" and needle in e.reason
 
 
-@pytest.mark.parametrize("lines", ["return float('nan')", "return float('inf')", "return np.log(0.0)", "return -np.inf, {}"])
+@pytest.mark.parametrize(
+    "lines", ["return float('nan')", "return float('inf')", "return np.log(0.0)", "return -np.inf, {}"]
+)
 def test_non_finite(view, lines):
     with np.errstate(all="ignore"):
         assert raises(fn(lines), view).error_type == "non_finite"

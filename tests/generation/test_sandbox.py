@@ -162,14 +162,18 @@ def test_state_of_one_candidate_does_not_leak_into_the_next(cfg):
 
 
 def test_batched_rewards_are_per_env_vectors(cfg):
-    good = fn(
-        "d = torch.linalg.norm(self.goal - self.agents.position, dim=-1)\nreturn -d", "import torch"
-    )
+    good = fn("d = torch.linalg.norm(self.goal - self.agents.position, dim=-1)\nreturn -d", "import torch")
     report = validate(good, "toy/batched-reach", config=cfg)
     assert report.valid, report.message
-    check(fn("return -torch.linalg.norm(self.goal - self.agents.position)", "import torch"), cfg, "syntax_or_shape",
-          task="toy/batched-reach")
-    check(fn("return self.goal - self.agents.position", "import torch"), cfg, "syntax_or_shape", task="toy/batched-reach")
+    check(
+        fn("return -torch.linalg.norm(self.goal - self.agents.position)", "import torch"),
+        cfg,
+        "syntax_or_shape",
+        task="toy/batched-reach",
+    )
+    check(
+        fn("return self.goal - self.agents.position", "import torch"), cfg, "syntax_or_shape", task="toy/batched-reach"
+    )
     check(fn("return torch.full((4,), float('nan'))", "import torch"), cfg, "non_finite", task="toy/batched-reach")
 
 
