@@ -102,9 +102,15 @@ def test_flip_then_upright_later_counts():
 
 
 # ---------------------------------------------------------------------- wave leg
-def wave_states(amp=0.1, freq=1.0, n=120, drift_per_step=0.0, up_z=1.0, dt=0.05, base=0.2):
+def wave_states(amp=0.1, freq=1.0, n=120, drift_per_step=0.0, up_z=1.0, dt=0.05, base=0.2, bob=0.0):
     return [
-        State(x=drift_per_step * i, y=0.0, z=0.55, up_z=up_z, foot_z=base + amp * math.sin(2 * math.pi * freq * i * dt))
+        State(
+            x=drift_per_step * i,
+            y=0.0,
+            z=0.55 + bob * math.sin(2 * math.pi * 1.3 * i * dt),
+            up_z=up_z if (up_z >= 1.0 or i % 30) else 0.6,  # with up_z < 1 the Ant tips over now and then
+            foot_z=base + amp * math.sin(2 * math.pi * freq * i * dt),
+        )
         for i in range(n)
     ]
 
@@ -123,6 +129,9 @@ def test_wave_leg_fires_for_oscillating_front_right_foot():
         wave_states(up_z=-1.0),  # on its back, legs in the air
         [State(foot_z=0.09 + (0.25 if i > 20 else 0.0)) for i in range(120)],  # lifts once and holds
         wave_states(freq=0.1),  # one slow lift in 2 s is not a wave
+        wave_states(bob=0.1),  # the whole body bounces (torso height varies by 0.2 m)
+        wave_states(base=0.1, amp=0.06),  # the foot shuffles near the ground, never lifted to 0.2 m
+        wave_states(up_z=0.95),  # tips over every 1.5 s
     ],
 )
 def test_wave_leg_rejects(states):

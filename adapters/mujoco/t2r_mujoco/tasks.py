@@ -19,13 +19,15 @@ CRITERIA: dict[str, dict[str, float]] = {
     "hopper-move-forward": {"distance": 2.0},
     "hopper-front-flip": {"rotation": 2 * math.pi, "upright_pitch": 0.5, "min_z": 0.7},
     "hopper-back-flip": {"rotation": 2 * math.pi, "upright_pitch": 0.5, "min_z": 0.7},
-    "ant-move-forward": {"distance": 1.0},
+    "ant-move-forward": {"distance": 2.0},
     "ant-wave-leg": {
-        "max_drift": 0.5,  # m, torso xy distance from its start, at every step so far
+        "max_drift": 0.3,  # m, torso xy distance from its start, at every step so far
         "window": 40,  # steps (2 s) over which the oscillation is measured
         "amplitude": 0.1,  # m, peak-to-peak height of the front-right foot tip in the window
         "swings": 3,  # direction reversals of that foot's height in the window (>= 1.5 periods)
-        "min_up": 0.5,  # torso up-vector z: not fallen over
+        "lift": 0.2,  # m, the foot tip's highest point in the window (on the ground it is ~0.09)
+        "max_bob": 0.1,  # m, torso height range in the window: the body stays steady
+        "min_up": 0.8,  # torso up-vector z, at every step of the window: not tumbling
     },
     "ant-lie-down": {"max_z": 0.40, "max_speed": 0.1, "min_up": 0.9, "hold": 10},
 }
@@ -154,10 +156,11 @@ TASKS: tuple[TaskSpec, ...] = (
         "Control the Ant to stay in place while waving its right front leg.",
         "Ant-v5",
         f"The torso has stayed within {_c('ant-wave-leg', 'max_drift')} m (xy) of its start at every step so far, "
-        f"is not fallen over (up-vector z > {_c('ant-wave-leg', 'min_up')}), and over the last "
-        f"{int(_c('ant-wave-leg', 'window'))} steps (2 s) the front-right foot tip's height spans at least "
-        f"{_c('ant-wave-leg', 'amplitude')} m peak to peak with at least {int(_c('ant-wave-leg', 'swings'))} "
-        "up/down reversals (each swing at least half that span).",
+        f"and over the last {int(_c('ant-wave-leg', 'window'))} steps (2 s) the front-right foot tip's height spans "
+        f"at least {_c('ant-wave-leg', 'amplitude')} m peak to peak with at least {int(_c('ant-wave-leg', 'swings'))} "
+        "up/down reversals (each swing at least half that span) and reaches "
+        f"{_c('ant-wave-leg', 'lift')} m, while the torso stays steady (its height varies by at most "
+        f"{_c('ant-wave-leg', 'max_bob')} m) and level (up-vector z > {_c('ant-wave-leg', 'min_up')}).",
         env_kwargs=_NO_TERMINATION,
         total_steps=ANT_TOTAL_STEPS,
     ),

@@ -163,15 +163,35 @@ def count_swings(heights: Any, hysteresis: float) -> int:
 
 
 class WaveLeg(Criterion):
-    """Torso stays near its start; the front-right foot oscillates up and down."""
+    """Torso stays in place and steady; the front-right foot oscillates up and down, lifted.
 
-    def __init__(self, max_drift: float, window: float, amplitude: float, swings: float, min_up: float) -> None:
+    Over the last ``window`` steps: the front-right foot tip's height spans at
+    least ``amplitude`` with at least ``swings`` reversals and reaches
+    ``lift`` (clear of the ground); the torso's height varies by at most
+    ``max_bob`` and it never tilts below ``min_up`` (up-vector z). At every
+    step since reset the torso stayed within ``max_drift`` (xy) of its start.
+    """
+
+    def __init__(
+        self,
+        max_drift: float,
+        window: float,
+        amplitude: float,
+        swings: float,
+        min_up: float,
+        lift: float = 0.2,
+        max_bob: float = 0.1,
+    ) -> None:
         self.max_drift = max_drift
         self.window = int(window)
         self.amplitude = amplitude
         self.swings = int(swings)
         self.min_up = min_up
+        self.lift = lift
+        self.max_bob = max_bob
         self.heights: deque[float] = deque(maxlen=self.window)
+        self.torso_z: deque[float] = deque(maxlen=self.window)
+        self.up: deque[float] = deque(maxlen=self.window)
         self.x0 = self.y0 = 0.0
         self.stayed = True
         self.drift = 0.0
@@ -181,8 +201,8 @@ class WaveLeg(Criterion):
     def reset(self, s: State) -> None:
         self.x0, self.y0 = s.x, s.y
         self.stayed = True
-        self.heights.clear()
-        self.heights.append(s.foot_z)
+        for q in (self.heights, self.torso_z, self.up):
+            q.clear()
         self.drift = self.span = 0.0
         self.n_swings = 0
 
@@ -191,13 +211,18 @@ class WaveLeg(Criterion):
         if self.drift > self.max_drift:
             self.stayed = False
         self.heights.append(s.foot_z)
-        if len(self.heights) < self.window:
-            self.span, self.n_swings = max(self.heights) - min(self.heights), 0
-            return False
+        self.torso_z.append(s.z)
+        self.up.append(s.up_z)
         self.span = max(self.heights) - min(self.heights)
-        self.n_swings = count_swings(self.heights, self.amplitude / 2) if self.span >= self.amplitude else 0
+        self.n_swings = 0
+        if len(self.heights) < self.window or not self.stayed or self.span < self.amplitude:
+            return False
+        self.n_swings = count_swings(self.heights, self.amplitude / 2)
         return bool(
-            self.stayed and s.up_z > self.min_up and self.span >= self.amplitude and self.n_swings >= self.swings
+            self.n_swings >= self.swings
+            and max(self.heights) >= self.lift
+            and max(self.torso_z) - min(self.torso_z) <= self.max_bob
+            and min(self.up) > self.min_up
         )
 
     def metrics(self) -> dict[str, float]:
@@ -238,7 +263,7 @@ def make_criterion(task_name: str, criteria: Mapping[str, Mapping[str, float]] =
     if task_name == "hopper-back-flip":
         return Flip(-1, c["rotation"], c["upright_pitch"], c["min_z"])
     if task_name == "ant-wave-leg":
-        return WaveLeg(c["max_drift"], c["window"], c["amplitude"], c["swings"], c["min_up"])
+        return WaveLeg(c["max_drift"], c["window"], c["amplitude"], c["swings"], c["min_up"], c["lift"], c["max_bob"])
     if task_name == "ant-lie-down":
         return LieDown(c["max_z"], c["max_speed"], c["min_up"], c["hold"])
     raise KeyError(f"no success criterion for task {task_name!r}")
