@@ -28,7 +28,7 @@ CHILD = textwrap.dedent(
 
     sys.addaudithook(audit)
     sys.path.insert(0, sys.argv[3])
-    from conftest import make_examples
+    from retrieval_examples import make_examples
     from t2r_core.protocols import RewardExample
     from t2r_chroma.store import ChromaRetriever
 

@@ -6,7 +6,7 @@ import fnmatch
 import re
 
 import pytest
-from conftest import POOL, make_examples
+from retrieval_examples import POOL, make_examples
 
 from t2r_core.protocols import RetrievedExample, RewardExample
 
