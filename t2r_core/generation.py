@@ -85,6 +85,9 @@ class GenerationRound:
     report: ValidationReport
     model: str
     latency_s: float
+    # tokens, cost_usd, latency of the backend call that produced this reply (backends with ``last_call.usage``);
+    # set on the call's first reply only (index 0), so that summing over rounds counts each call once
+    usage: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -93,6 +96,7 @@ class GenerationRound:
             "index": self.index,
             "model": self.model,
             "latency_s": self.latency_s,
+            "usage": self.usage,
             "messages": self.messages,
             "reply": self.reply,
             "code": self.code,
@@ -385,6 +389,7 @@ def _write_outputs(out: Path, result: GenerationResult) -> None:
                         "index": r.index,
                         "model": r.model,
                         "latency_s": round(r.latency_s, 4),
+                        **({"usage": r.usage} if r.usage else {}),
                         "messages": r.messages,
                         "reply": r.reply,
                         "valid": r.report.valid,
@@ -456,6 +461,7 @@ def generate(
             notes.append(note)
             say(note)
         model = getattr(backend, "last_model", None) or config.llm.model
+        call_usage = getattr(getattr(backend, "last_call", None), "usage", None)
         first_failure: tuple[str, str | None, ValidationReport] | None = None
         for j, reply in enumerate(replies or [""]):
             try:
@@ -466,7 +472,10 @@ def generate(
                 details = {k: v for k, v in exc.details.items() if k != "error_type"}
                 report = ValidationReport(False, exc.error_type, exc.reason, details)
             rounds.append(
-                GenerationRound(rnd, stage, j, [dict(m) for m in conversation], reply, code, report, model, latency)
+                GenerationRound(
+                    rnd, stage, j, [dict(m) for m in conversation], reply, code, report, model, latency,
+                    usage=dict(call_usage) if isinstance(call_usage, Mapping) and j == 0 else None,
+                )
             )
             verdict = "valid" if report.valid else f"{report.error_type}: {report.message.splitlines()[0][:160]}"
             say(f"[{spec.id}] round {rnd} reply {j}: {verdict}")

@@ -35,16 +35,19 @@ def register(cli: click.Group) -> None:
     @click.option("--llm", "llm", default=None, help="backend name or model string (default: llm.model = library)")
     @click.option("--few-shot", "few_shot", type=int, default=None, help="few-shot examples (default: retriever.k)")
     @click.option("--out", "out", type=click.Path(file_okay=False), default=None, help="write prompt, replies, reward")
+    @click.option("--record", "record", type=click.Path(dir_okay=False), default=None,
+                  help="also write a session file the replay backend plays back (llm.record)")
     @json_option
     @click.pass_obj
     def generate_cmd(
-        state, task: str, instruction: str | None, llm: str | None, few_shot: int | None, out: str | None, as_json: bool
+        state, task: str, instruction: str | None, llm: str | None, few_shot: int | None, out: str | None, as_json: bool,
+        record: str | None = None,
     ) -> None:
         """Generate a reward for TASK: prompt, LLM, validation, repair rounds."""
         from t2r_core.generation import generate
         from t2r_core.sandbox import shutdown_workers
 
-        cfg = state.config({"llm": {"model": llm}})
+        cfg = state.config({"llm": {"model": llm, "record": record}})
         log = None if as_json else (lambda m: click.echo(m, err=True))
         try:
             result = generate(task, config=cfg, instruction=instruction, few_shot=few_shot, out_dir=out, log=log)

@@ -167,6 +167,14 @@ class LiteLLMBackend:
         with self._lock:
             return self.calls[-1] if self.calls else None
 
+    @property
+    def last_model(self) -> str:
+        """The litellm model string called (read by the generation code for its transcript)."""
+        return self.route.model
+
+    # the generation code shows a backend's ``last_note`` to the user; a real model needs none
+    last_note = ""
+
     def add_listener(self, fn: Callable[[CallRecord], None]) -> None:
         """Call ``fn(record)`` after every call (the generation code's transcript hook)."""
         self._listeners.append(fn)

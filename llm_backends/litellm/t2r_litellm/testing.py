@@ -92,6 +92,9 @@ class FakeProvider:
                     body = {"_raw": raw.decode("utf-8", "replace")}
                 with provider._lock:
                     provider.requests.append(Request(self.path, {k.lower(): v for k, v in self.headers.items()}, body))
+                if self.path.startswith("/api/show"):  # Ollama model info (litellm asks for the context length)
+                    self._json(200, {"details": {"family": "llama"}, "model_info": {"llama.context_length": 16384}})
+                    return
                 step = provider._next()
                 if step.delay and provider._stop.wait(step.delay):
                     return
@@ -150,7 +153,8 @@ class FakeProvider:
         self.stop()
 
     def chat_requests(self) -> list[Request]:
-        return [r for r in self.requests if r.path != "/v1/models"]
+        """The completion requests (without model-info look-ups such as Ollama's /api/show)."""
+        return [r for r in self.requests if r.path not in {"/v1/models", "/api/show", "/api/tags"}]
 
 
 def _words(text: str) -> int:
