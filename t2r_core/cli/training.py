@@ -142,12 +142,14 @@ def register(cli: click.Group) -> None:
     @click.argument("task", required=False)
     @click.option("--instruction", default=None, help="the goal in plain language (default: the task's)")
     @click.option("--llm", default=None, help="LLM backend or model (library, replay, gpt-4, ollama/...)")
+    @click.option("--record", default=None, type=click.Path(dir_okay=False),
+                  help="also write the LLM calls to a session file the replay backend plays back (llm.record)")
     @click.option("--resume", "resume_ref", default=None, metavar="RUN", help="continue an interrupted run")
     @_training_options
     @json_option
     @click.pass_obj
     def run_cmd(state, task, instruction, llm, resume_ref, trainer, steps, seeds, eval_every, eval_episodes, hp,
-                video, progress, as_json) -> None:
+                video, progress, as_json, record=None) -> None:
         """generate -> validate -> train -> evaluate -> report for TASK."""
         from t2r_core.pipeline import Pipeline
 
@@ -163,6 +165,8 @@ def register(cli: click.Group) -> None:
         if not task:
             raise click.UsageError("give a TASK (see `t2r tasks list`) or --resume RUN")
         cfg = state.config(_overrides(trainer, steps, seeds, eval_every, eval_episodes, hp, video, llm=llm))
+        if record:
+            cfg.llm.record = record
         pipe = Pipeline(cfg, log=log, progress=_progress(progress))
         run = pipe.create_run(task, reward="generate", instruction=instruction)
         _finish(_execute(pipe, run, as_json), as_json)
