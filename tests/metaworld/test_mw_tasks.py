@@ -67,7 +67,8 @@ def test_sb3_accepts_the_defaults(abstraction):
         return
     spec = abstraction.tasks()[0]
     hp = resolve_hyperparams("sb3-sac", spec.trainer_defaults["sb3-sac"], None)
-    assert hp
+    for key, value in spec.trainer_defaults["sb3-sac"].items():
+        assert hp[key] == value, key
 
 
 def test_descriptions_parse_with_env_root_and_only_the_tasks_object(abstraction):
