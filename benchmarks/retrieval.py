@@ -89,11 +89,12 @@ def main() -> None:
         queries = [(e.instruction.replace(".", " carefully."), e.family, e.task_id) for e in seed]
         queries = (queries * (args.queries // max(1, len(queries)) + 1))[: args.queries]
         r.query(queries[0][0], family=queries[0][1])  # warm-up
-        lat = []
+        lat, cpu = [], []
         for text, fam, tid in queries:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             r.query(text, 1, family=fam, exclude_task=tid)
             lat.append((time.perf_counter() - t0) * 1000)
+            cpu.append((time.process_time() - c0) * 1000)
 
         rep = []
         for text, fam, tid in queries[:50]:  # asked again: the query embedding is cached
@@ -120,7 +121,9 @@ def main() -> None:
         f"warm query (k=1, family, exclude): median {statistics.median(lat):.1f} ms, "
         f"p95 {pct(lat, 0.95):.1f} ms, max {max(lat):.1f} ms over {len(lat)}  (target <= 50 ms)"
     )
-    print(f"  of which query embedding:       median {statistics.median(enc):.1f} ms")
+    print(f"  CPU time per warm query:        median {statistics.median(cpu):.1f} ms (all threads; waiting for a core not counted)")
+    print(f"  load average at the end:        {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    print(f"query embedding alone (uncached): median {statistics.median(enc):.1f} ms")
     print(f"repeated query (cached embedding): median {statistics.median(rep):.1f} ms, p95 {pct(rep, 0.95):.1f} ms")
 
 
