@@ -22,7 +22,7 @@ __all__ = ["MetaWorldAbstraction", "expert_reward_code"]
 KNOWLEDGE_COMMON = """\
 MetaWorld conventions:
 - World frame in metres: +x is to the robot's right, +y points away from the robot base across the table, +z is up; \
-the table top is at z = 0.
+the table top is at about z = 0 (z = 0.05 in sweep-into, whose table has the hole).
 - Each env step lasts dt = 0.0125 s. action[0:3] moves the end-effector target by action * 0.01 m (so at most 1 cm \
 per axis per step) and the arm follows it; the gripper's orientation is fixed (fingers pointing down).
 - action[3] is the gripper effort: +1 closes the fingers, -1 opens them; self.robot.gripper_openness reports the \

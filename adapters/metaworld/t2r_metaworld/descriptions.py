@@ -66,7 +66,7 @@ class Button:
     "puck": (
         """\
 class Puck:
-    self.position : np.ndarray[(3,)]  # centre of mass of the puck (m); it rests on the table at z = 0.02
+    self.position : np.ndarray[(3,)]  # centre of the puck, about 4 cm across (m); resting on the table its z is about 0.07
     self.prev_position : np.ndarray[(3,)]  # position before the last env step
     self.init_position : np.ndarray[(3,)]  # position at the start of the episode
     self.quaternion : np.ndarray[(4,)]  # orientation of the puck (w, x, y, z)
@@ -80,7 +80,7 @@ class Lock:
     self.prev_position : np.ndarray[(3,)]  # position before the last env step
     self.init_position : np.ndarray[(3,)]  # position at the start of the episode
     self.quaternion : np.ndarray[(4,)]  # orientation of the lock lever (w, x, y, z)
-    self.angle : float  # rotation of the lever (rad): about 1.57 when locked, decreasing towards 0 as it turns open
+    self.angle : float  # rotation of the lever (rad): about 1.57 when locked, decreasing as it turns open (about 0.25 at success)
 """,
         "lock",
     ),
