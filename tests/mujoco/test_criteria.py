@@ -253,3 +253,21 @@ def test_hopper_move_forward_standing_still_fails(ab, tasks):
             break
     assert not ok and info["episode_success"] is False
     env.close()
+
+
+def test_wave_leg_on_the_simulator_with_a_scripted_wave(ab, tasks):
+    """A scripted Ant that shifts its weight off the front-right leg (hips) and pumps that leg's ankle
+    waves by the criterion; the same posture with the leg held still does not."""
+    env = ab.make_env(tasks["ant-wave-leg"], seed=0)
+    results = {}
+    for name, wave in (("wave", 0.7), ("hold", 0.0)):
+        env.reset(seed=1)
+        ok = False
+        for i in range(200):
+            # action order: front_right hip, ankle, front_left hip, ankle, back_left hip, ankle, back_right hip, ankle
+            a = np.array([0.0, -0.3 + wave * math.sin(2 * math.pi * i * 0.05), -1.0, 1.0, 0.0, -1.0, 1.0, -1.0])
+            _, _, _, _, info = env.step(a)
+            ok = ok or ab.success(env, info)
+        results[name] = ok
+    assert results == {"wave": True, "hold": False}
+    env.close()

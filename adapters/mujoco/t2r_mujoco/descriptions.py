@@ -32,7 +32,7 @@ class Hopper:
     self.foot : Joint  # ankle joint between leg and foot, range [-0.79, 0.79]
     self.joint_angles : np.ndarray[(3,)]  # thigh, leg, foot angles (rad)
     self.joint_velocities : np.ndarray[(3,)]  # thigh, leg, foot angular velocities (rad/s)
-    self.foot_position : np.ndarray[(3,)]  # world position of the foot centre (m); z ~ 0.1 when the foot is on the ground
+    self.foot_position : np.ndarray[(3,)]  # world position of the foot centre (m); z ~ 0.06 when the foot lies flat on the ground
     self.foot_contact : bool  # True while the foot touches the ground
     self.is_healthy : bool  # gymnasium's healthy test: torso z > 0.7, |pitch| < 0.2 rad and every other state value within (-100, 100)
 class Env:
@@ -55,7 +55,7 @@ class Joint:
     self.velocity : float  # joint angular velocity (rad/s)
     self.range : np.ndarray[(2,)]  # lower and upper limit of the angle (rad)
 class Torso:
-    self.position : np.ndarray[(3,)]  # x, y, z of the torso centre in the world frame (m); z = 0.75 at reset, ~0.55-0.7 standing, ~0.37 resting on bent legs
+    self.position : np.ndarray[(3,)]  # x, y, z of the torso centre in the world frame (m); z = 0.75 at reset (it drops at once), ~0.62 standing on straightened legs, ~0.37 resting with relaxed ankles
     self.velocity : np.ndarray[(3,)]  # linear velocity in the world frame (m/s); [0] > 0 = moving forward
     self.angular_velocity : np.ndarray[(3,)]  # angular velocity in the torso's own frame (rad/s)
     self.quaternion : np.ndarray[(4,)]  # orientation quaternion (w, x, y, z), (1, 0, 0, 0) = level facing +x; unit length from the first step on (right after a reset it may be off by reset noise)
@@ -67,7 +67,7 @@ class Torso:
 class Leg:
     self.hip : Joint  # swings the leg about the torso's up axis, range [-0.52, 0.52]; > 0 = counter-clockwise seen from above
     self.ankle : Joint  # bends the lower leg down; |angle| in [0.52, 1.22]: a larger |angle| pushes the foot further down (raising the torso), a smaller one lifts the foot
-    self.foot_position : np.ndarray[(3,)]  # world position of the foot tip (m); z ~ 0.08 on the ground
+    self.foot_position : np.ndarray[(3,)]  # world position of the foot tip (m); z ~ 0.09 on the ground
     self.foot_contact : bool  # True while this leg's lower segment touches the ground
 class Ant:
     self.torso : Torso  # the torso body

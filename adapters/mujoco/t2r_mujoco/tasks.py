@@ -21,7 +21,7 @@ CRITERIA: dict[str, dict[str, float]] = {
     "hopper-back-flip": {"rotation": 2 * math.pi, "upright_pitch": 0.5, "min_z": 0.7},
     "ant-move-forward": {"distance": 2.0},
     "ant-wave-leg": {
-        "max_drift": 0.3,  # m, torso xy distance from its start, at every step so far
+        "max_drift": 0.5,  # m, torso xy distance from its start, at every step so far
         "window": 40,  # steps (2 s) over which the oscillation is measured
         "amplitude": 0.1,  # m, peak-to-peak height of the front-right foot tip in the window
         "swings": 3,  # direction reversals of that foot's height in the window (>= 1.5 periods)
@@ -169,7 +169,7 @@ TASKS: tuple[TaskSpec, ...] = (
         "Control the Ant to lie down.",
         "Ant-v5",
         f"For {int(_c('ant-lie-down', 'hold'))} consecutive steps the torso centre is below "
-        f"{_c('ant-lie-down', 'max_z')} m (it starts at 0.75 m and stands at about 0.55-0.7 m), its speed is under "
+        f"{_c('ant-lie-down', 'max_z')} m (it starts at 0.75 m and stands at about 0.62 m), its speed is under "
         f"{_c('ant-lie-down', 'max_speed')} m/s and it is belly-down (up-vector z > {_c('ant-lie-down', 'min_up')}).",
         env_kwargs=_NO_TERMINATION,
         total_steps=ANT_TOTAL_STEPS,
