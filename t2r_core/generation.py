@@ -321,9 +321,18 @@ def make_retriever(config: Config) -> Retriever:
 
 def make_backend(config: Config) -> LLMBackend:
     """The backend for ``config.llm.model`` (by name, or the plugin that claims the model string)."""
+    from t2r_core.errors import UnknownNameError
     from t2r_core.plugins import get_registry
 
-    reg = get_registry().llm_backend(config.llm.model)
+    registry = get_registry()
+    try:
+        reg = registry.llm_backend(config.llm.model)
+    except UnknownNameError:
+        # an alias of this config (llm.aliases, e.g. from --config FILE): the backend that claims its target
+        target = config.llm.aliases.get(config.llm.model)
+        if not target:
+            raise
+        reg = registry.llm_backend(target)
     backend = reg.factory(config.llm)
     if hasattr(backend, "bind"):
         backend.bind(config=config)

@@ -118,3 +118,14 @@ def test_plugins_list_imports_no_litellm(tmp_path: Path) -> None:
     assert "t2r_litellm.plugin" in mods
     assert not [m for m in mods if m == "litellm" or m.startswith("litellm.")]
     assert "t2r_litellm.backend" not in mods
+
+
+def test_make_backend_follows_an_alias_of_the_given_config(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Aliases from a config the registry cannot see (``t2r --config FILE``) still reach litellm."""
+    from t2r_core.config import Config, LLMConfig
+    from t2r_core.generation import make_backend
+
+    monkeypatch.chdir(tmp_path)  # no t2r.toml here
+    cfg = Config(llm=LLMConfig(model="my-coder", aliases={"my-coder": "ollama_chat/deepseek-coder"}))
+    backend = make_backend(cfg)
+    assert backend.name == "litellm" and backend.model == "ollama_chat/deepseek-coder"
