@@ -51,11 +51,13 @@ def run_episodes(
     max_steps: int | None = None,
     progress: bool = False,
     frames: list[Any] | None = None,
+    frame_stride: int = 1,
 ) -> dict[str, Any]:
     """Roll ``policy`` out for ``episodes`` episodes on ``env`` (a RewardWrapper).
 
     Returns ``{"successes": [bool], "reward_returns": [float], "env_returns": [float], "lengths": [int]}``.
-    ``frames``, when given, collects ``env.render()`` after reset and every step.
+    ``frames``, when given, collects ``env.render()`` after reset and every
+    ``frame_stride``-th step.
     """
     inner = getattr(env, "env", env)  # the adapter's env: what success() was written for
     out: dict[str, list[Any]] = {"successes": [], "reward_returns": [], "env_returns": [], "lengths": []}
@@ -79,7 +81,7 @@ def run_episodes(
             t += 1
             if not success and abstraction.success(inner, info):
                 success = True
-            if frames is not None:
+            if frames is not None and t % frame_stride == 0:
                 frames.append(env.render())
             if terminated or truncated or (max_steps is not None and t >= max_steps):
                 break
@@ -325,14 +327,18 @@ def record_video(
     import imageio.v2 as imageio
     import numpy as np
 
+    # real-time playback at ~30 fps: render every `stride`-th step of a fast simulator
+    env_fps = float(env.metadata.get("render_fps", 30) or 30)
+    stride = max(1, round(env_fps / 30)) if fps is None else 1
+    if fps is None:
+        fps = max(1, round(env_fps / stride))
+    _lighten_rendering(env)
     frames: list[Any] = []
-    res = run_episodes(env, abstraction, policy, episodes, seed=seed, max_steps=max_steps, frames=frames)
+    res = run_episodes(env, abstraction, policy, episodes, seed=seed, max_steps=max_steps, frames=frames,
+                       frame_stride=stride)
     frames = [f for f in frames if f is not None]
     if not frames:
         raise RuntimeError("the env rendered no frames (was it made with render_mode='rgb_array'?)")
-    if fps is None:
-        fps = int(env.metadata.get("render_fps", 30) or 30)
-        fps = max(1, min(fps, 60))
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name("." + out.stem + ".tmp" + out.suffix)
@@ -351,6 +357,22 @@ def record_video(
     os.replace(tmp, out)
     res.update(frames=len(frames), path=str(out), fps=fps)
     return res
+
+
+def _lighten_rendering(env: Any) -> None:
+    """Cheaper offscreen frames for MuJoCo envs (software GL): smaller shadow map, no multisampling.
+
+    Must run before the first ``render()``; other simulators are left alone.
+    """
+    model = getattr(getattr(env, "unwrapped", env), "model", None)
+    quality = getattr(getattr(model, "vis", None), "quality", None)
+    if quality is None:
+        return
+    try:
+        quality.shadowsize = min(int(quality.shadowsize), 1024)
+        quality.offsamples = 0
+    except (AttributeError, TypeError, ValueError):
+        pass
 
 
 def point_dict(p: EvalPoint) -> dict[str, Any]:

@@ -267,17 +267,22 @@ class Pipeline:
         it = run.iteration(n)
         d = run.iter_dir(n)
         feedback = None
-        if it.get("feedback") or it.get("previous"):
-            prev_n = it.get("previous")
-            prev_code = (run.iter_dir(prev_n) / "reward.py").read_text() if prev_n else None
-            feedback = {"text": it.get("feedback") or "", "previous_code": prev_code, "iteration": n}
+        if it.get("previous"):
+            from t2r_core.generation import Feedback
+
+            prev_n = it["previous"]
+            feedback = Feedback(
+                previous_code=(run.iter_dir(prev_n) / "reward.py").read_text(),
+                description=it.get("observation") or _observation(run, prev_n),
+                text=it.get("feedback") or "",
+            )
         with run.stage_running(n, "generate", llm=self.config.llm.model) as st:
             kwargs: dict[str, Any] = {"config": self.config, "instruction": it["instruction"], "out_dir": d,
                                       "log": self.log}
             if feedback is not None:
                 kwargs["feedback"] = feedback
             res = generate(spec, **kwargs)
-            st.update(rounds=res.rounds, backend=str(res.backend), note=res.note)
+            st.update(rounds=len(res.rounds), backend=str(res.backend), note=res.note)
             if res.report is not None and not (d / "validation.json").exists():
                 atomic_write_json(d / "validation.json", res.report.to_dict())
             if res.candidate is None:
@@ -580,6 +585,16 @@ class Pipeline:
             reward_path=(run.iter_dir(n) / "reward.py") if (run.iter_dir(n) / "reward.py").exists() else None,
             error=run.data.get("error"),
         )
+
+
+def _observation(run: Run, n: int) -> str:
+    """What was seen in iteration ``n``, in words, for the next prompt."""
+    ev = run.iteration(n)["stages"].get("evaluate", {})
+    sr = ev.get("success_rate")
+    steps = ev.get("final_steps")
+    if sr is None:
+        return f"Iteration {n} did not finish training."
+    return f"After {steps} environment steps the policy trained on this reward succeeded in {sr:.0%} of episodes."
 
 
 def _report_fields(report: ValidationReport) -> dict[str, Any]:

@@ -1,0 +1,168 @@
+"""Short real trainings: PPO and SAC on generated rewards, seeds, failures, iterations, eval."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+from training_helpers import FAST_PPO, TASK, t2r_api
+
+from t2r_core.errors import ConfigError, RewardCodeError
+
+pytestmark = pytest.mark.slow
+
+
+def test_ppo_run_with_generated_reward(ppo_run):
+    res = ppo_run
+    assert res.state == "done", res.error
+    data = json.loads((res.path / "run.json").read_text())
+    stages = data["iterations"][0]["stages"]
+    assert {k: v["state"] for k, v in stages.items()} == {s: "done" for s in stages}
+    assert stages["generate"]["origin"] == "library"  # offline: a reused verified reward, and it says so
+    assert "reused" in stages["generate"]["note"]
+    it = res.path / "iter-1"
+    for name in ("prompt.md", "reply.md", "reward.py", "validation.json", "success.png", "rollout.mp4"):
+        assert (it / name).is_file(), name
+    assert json.loads((it / "validation.json").read_text())["valid"] is True
+    seed = res.seeds[0]
+    assert seed.state == "done" and seed.steps >= 4096
+    steps = [p.steps for p in seed.curve]
+    assert steps[0] == 0 and steps[-1] >= 4096 and steps == sorted(set(steps))
+    assert all(0.0 <= p.success_rate <= 1.0 and p.episodes == 3 for p in seed.curve)
+    assert res.success_rate == seed.curve[-1].success_rate
+    assert seed.policy_path is not None and seed.policy_path.stat().st_size > 0
+    assert (seed.dir / "checkpoints" / "latest.json").is_file()
+    assert list((seed.dir / "tb").rglob("events.out.tfevents.*")), "TensorBoard scalars"
+    assert res.report_path is not None and res.video_path is not None
+    hp = data["training"]["hyperparams"]
+    assert hp["n_envs"] == 4 and hp["n_steps"] == 512  # the table's 2048-step rollout kept with 4 envs
+    assert hp["net_arch"] == [256, 256]  # the task's table
+
+
+def test_sac_run_with_generated_reward_checkpoints_replay_buffer(tmp_path, mujoco_available):
+    api = t2r_api(tmp_path, trainer="sb3-sac", eval_every=500, checkpoint_every=500, eval_episodes=2, video=False,
+                  hyperparams={"learning_starts": 300, "buffer_size": 5000, "batch_size": 64,
+                               "net_arch": [64, 64]})
+    res = api.run(TASK, steps=1200)
+    assert res.state == "done", res.error
+    ck = res.seeds[0].dir / "checkpoints"
+    latest = json.loads((ck / "latest.json").read_text())
+    assert latest["steps"] >= 1200 and (ck / latest["replay_buffer"]).is_file()
+    assert [p.steps for p in res.seeds[0].curve][:3] == [0, 500, 1000]
+    assert json.loads((res.path / "run.json").read_text())["training"]["trainer"] == "sb3-sac"
+
+
+def test_several_seeds_give_mean_and_std(tmp_path, mujoco_available):
+    api = t2r_api(tmp_path, hyperparams=FAST_PPO, eval_every=2048, eval_episodes=2, video=False)
+    res = api.train(TASK, reward="expert", seeds=[0, 1], steps=2048)
+    assert res.state == "done"
+    assert sorted(res.curves) == [0, 1] and all(len(c) == 2 for c in res.curves.values())
+    finals = [c[-1].success_rate for c in res.curves.values()]
+    assert res.success_rate == pytest.approx(sum(finals) / 2)
+    assert res.success_std == pytest.approx(abs(finals[0] - finals[1]) / 2)
+    assert res.plot_path is not None and res.plot_path.is_file()
+    assert "over 2 seeds" in res.summary() or res.success_std == 0
+
+
+def test_unknown_hyperparameter_is_a_clear_error_before_any_work(tmp_path, mujoco_available):
+    api = t2r_api(tmp_path, hyperparams={"n_epoch": 3})
+    with pytest.raises(ConfigError) as info:
+        api.train(TASK, reward="expert", steps=100)
+    assert "unknown hyper-parameter for sb3-ppo: 'n_epoch'" in info.value.message
+    assert "n_epochs" in info.value.message  # did you mean
+    assert not list(tmp_path.glob("*/run.json"))
+
+
+FAILING_REWARD = """\
+import numpy as np
+
+
+def compute_dense_reward(self, action) -> float:
+    self.calls = self.calls + 1 if hasattr(self, "calls") else 1
+    # after a few hundred steps, the first fully saturated (exploration) action divides by zero
+    if self.calls > 600 and float(np.min(np.abs(action))) >= 0.999:
+        return 1.0 / (self.calls - self.calls)
+    return float(self.robot.torso.velocity[0])
+"""
+
+
+def test_reward_failure_stops_training_and_keeps_the_run(tmp_path, mujoco_available):
+    reward = tmp_path / "reward.py"
+    reward.write_text(FAILING_REWARD)
+    api = t2r_api(tmp_path / "runs", eval_every=256, checkpoint_every=256, eval_episodes=2, video=False,
+                  hyperparams={"n_envs": 1, "n_steps": 256, "batch_size": 64, "n_epochs": 2})
+    with pytest.raises(RewardCodeError) as info:
+        api.train(TASK, reward=str(reward), steps=20000)
+    assert info.value.error_type == "runtime_error"
+    assert "ZeroDivisionError" in info.value.message
+    run_dir = next((tmp_path / "runs").iterdir())
+    data = json.loads((run_dir / "run.json").read_text())
+    assert data["state"] == "failed"
+    assert data["error"]["error_type"] == "runtime_error"
+    it = data["iterations"][0]
+    assert it["stages"]["train"]["state"] == "failed"
+    assert it["seeds"]["0"]["state"] == "failed"
+    assert it["seeds"]["0"]["error"]["error_type"] == "runtime_error"
+    # what was recorded before the failure is kept
+    from t2r_core.evaluation import read_curve
+
+    curve = read_curve(run_dir / "iter-1" / "seed-0" / "curves.csv")
+    assert [p.steps for p in curve][:3] == [0, 256, 512]
+    latest = json.loads((run_dir / "iter-1" / "seed-0" / "checkpoints" / "latest.json").read_text())
+    assert latest["steps"] >= 512
+    html = (run_dir / "report.html").read_text()
+    assert "ZeroDivisionError" in html and "runtime_error" in html
+
+
+def test_feedback_iteration_appends_iter_2_and_keeps_iter_1(ppo_run, tmp_path):
+    import shutil
+
+    from t2r_core.config import Config
+    from t2r_core.pipeline import Pipeline
+
+    # work on a copy so the shared run stays as it is
+    src = ppo_run.path
+    dst = tmp_path / src.name
+    shutil.copytree(src, dst)
+    before = {p.relative_to(dst): hashlib.sha256(p.read_bytes()).hexdigest()
+              for p in (dst / "iter-1").rglob("*") if p.is_file()}
+    cfg = Config.model_validate(json.loads((dst / "run.json").read_text())["config"])
+    cfg.runs_dir = str(tmp_path)
+    cfg.trainer.video = False
+    code = (dst / "iter-1" / "reward.py").read_text().replace("2.0 * forward", "3.0 * forward")
+    res = Pipeline(cfg).add_iteration(str(dst), feedback="hop faster", reward_code=code)
+    assert res.iteration == 2 and res.state == "done"
+    after = {p.relative_to(dst): hashlib.sha256(p.read_bytes()).hexdigest()
+             for p in (dst / "iter-1").rglob("*") if p.is_file()}
+    assert after == before  # iteration 1 untouched
+    data = json.loads((dst / "run.json").read_text())
+    assert [i["n"] for i in data["iterations"]] == [1, 2]
+    assert data["iterations"][1]["feedback"] == "hop faster"
+    html = (dst / "report.html").read_text()
+    assert "Reward diff: iteration 1 → 2" in html and "3.0 * forward" in html
+
+
+def test_cli_eval_reevaluates_with_video(ppo_run):
+    env = dict(os.environ, T2R_RUNS_DIR=str(ppo_run.path.parent))
+    p = subprocess.run([sys.executable, "-m", "t2r_core", "eval", ppo_run.id, "--episodes", "2", "--video", "--json"],
+                       capture_output=True, text=True, env=env, timeout=300, cwd=ppo_run.path.parent)
+    assert p.returncode == 0, p.stderr
+    out = json.loads(p.stdout)
+    assert out["episodes"] == 2 and 0.0 <= out["success_rate"] <= 1.0
+    assert (ppo_run.path / out["video"]).is_file()
+    data = json.loads((ppo_run.path / "run.json").read_text())
+    assert data["iterations"][0]["evaluations"][-1]["episodes"] == 2
+
+
+def test_cli_train_errors_exit_nonzero_with_a_message(tmp_path, mujoco_available):
+    env = dict(os.environ, T2R_RUNS_DIR=str(tmp_path))
+    p = subprocess.run([sys.executable, "-m", "t2r_core", "train", TASK, "--reward", "expert", "--hp", "bogus=1"],
+                       capture_output=True, text=True, env=env, timeout=120, cwd=tmp_path)
+    assert p.returncode == 2 and "unknown hyper-parameter for sb3-ppo: 'bogus'" in p.stderr
+    p = subprocess.run([sys.executable, "-m", "t2r_core", "run", "--resume", "no-such-run"],
+                       capture_output=True, text=True, env=env, timeout=120, cwd=tmp_path)
+    assert p.returncode != 0 and "no run 'no-such-run'" in p.stderr
