@@ -252,3 +252,32 @@ def test_listener_gets_every_call(provider: FakeProvider) -> None:
         backend.complete(MESSAGES)
     assert [r.error is None for r in seen] == [True, False]
     assert len(backend.calls) == 2
+
+
+def test_backoff_is_exponential_and_capped(provider: FakeProvider) -> None:
+    delays: list[float] = []
+    cfg = LLMConfig(model="openai/test-model", api_base=provider.url + "/v1", max_retries=4)
+    backend = LiteLLMBackend(cfg, backoff_base=0.5, backoff_max=1.5, sleep=delays.append)
+    provider.push(Step(status=500), Step(status=502), Step(status=429), Step(status=503), Step(replies=["ok"]))
+    assert backend.complete(MESSAGES) == ["ok"]
+    assert delays == [0.5, 1.0, 1.5, 1.5]
+
+
+def test_retry_after_is_honoured_up_to_the_cap(provider: FakeProvider) -> None:
+    delays: list[float] = []
+    cfg = LLMConfig(model="openai/test-model", api_base=provider.url + "/v1", max_retries=2)
+    backend = LiteLLMBackend(cfg, backoff_base=0.1, backoff_max=5.0, sleep=delays.append)
+    provider.push(Step(status=429, headers={"Retry-After": "3"}), Step(status=429, headers={"Retry-After": "60"}), Step(replies=["ok"]))
+    assert backend.complete(MESSAGES) == ["ok"]
+    assert delays == [3.0, 5.0]
+
+
+@pytest.mark.parametrize("status,kind", [(403, "permission denied"), (404, "not found"), (400, "rejected")])
+def test_client_errors_are_not_retried(provider: FakeProvider, status: int, kind: str) -> None:
+    provider.push(Step(status=status, error=f"scripted {status}"))
+    backend = _backend(provider, max_retries=3)
+    with pytest.raises(LLMError) as info:
+        backend.complete(MESSAGES)
+    assert len(provider.chat_requests()) == 1
+    assert kind in info.value.message and "openai/test-model" in info.value.message
+    assert info.value.details["status"] == status
