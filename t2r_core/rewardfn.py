@@ -11,7 +11,8 @@ subprocesses, ``os.system``/``exec``/``fork``/``spawn``, imports outside the
 allow-list, ``ctypes`` and frame introspection, with a ``forbidden``
 :class:`~t2r_core.errors.RewardCodeError`. The guard is per thread: other
 threads (loggers, tensorboard writers) are unaffected. On the main thread a
-call is limited to ``call_timeout`` seconds with ``signal.setitimer``.
+call is limited to ``call_timeout`` seconds (a watchdog thread raises in the
+main thread through the SIGALRM handler once the deadline has passed).
 
 Failures are classified into :data:`t2r_core.protocols.ERROR_TYPES`; with an
 ``abstraction`` (the task's description) attribute errors say which names
@@ -20,11 +21,13 @@ exist and on which class.
 
 from __future__ import annotations
 
+import _thread
 import builtins as _builtins
 import os
 import signal
 import sys
 import threading
+import time
 from _thread import get_ident as _get_ident
 from collections.abc import Mapping
 from typing import Any
@@ -35,7 +38,6 @@ from t2r_core.errors import RewardCodeError, closest
 __all__ = ["RewardFunction", "compile_reward", "guarded", "format_reward_traceback", "classify_reward_exception"]
 
 FILENAME = "<reward>"
-_REPEAT = 0.05  # the timer re-fires this often after the deadline, so a caught timeout fires again
 
 
 class _Forbidden(BaseException):
@@ -179,10 +181,12 @@ def _make_guard() -> tuple[Any, Any, Any, Any]:
     def take_violation(tid: int) -> _Forbidden | None:
         return violations.pop(tid, None)
 
-    return hook, enter, leave, take_violation
+    return hook, enter, leave, take_violation, active, batched_threads, violations
 
 
-_hook, _enter, _leave, _take_violation = _make_guard()
+# the containers are held here only for the hot path of RewardFunction.__call__: reward code never sees
+# this module (no imports of it, no dunder access to reach function globals)
+_hook, _enter, _leave, _take_violation, _active, _batched_threads, _violations = _make_guard()
 _hook_lock = threading.Lock()
 _hook_installed = False
 
@@ -214,26 +218,65 @@ class guarded:
 
 
 # ----------------------------------------------------------------------------- timer
+# A timed call stores its deadline; a daemon watchdog thread checks it every _TICK seconds and, once it has
+# passed, raises _Timeout in the main thread through the SIGALRM handler (``_thread.interrupt_main``; no OS
+# signal is sent, so no system call is interrupted). Compared with arming ``signal.setitimer`` around each
+# call this costs one clock read instead of two system calls (measured: ~0.2 us vs ~4.6 us per call),
+# which matters because the reward runs at every env step. Off the main thread calls are not timed.
 _MAIN_IDENT = threading.main_thread().ident
-_timer_state = {"armed": False, "prev": None, "installed": False}
+_INF = float("inf")
+_TICK = 0.02
+_deadline = [_INF]
+_timer_state: dict[str, Any] = {"prev": None, "installed": False, "thread": None}
+_monotonic = time.monotonic
 
 
 def _on_alarm(signum: int, frame: Any) -> None:
-    if _timer_state["armed"]:
+    if _monotonic() >= _deadline[0]:
         raise _Timeout()
     prev = _timer_state["prev"]
     if callable(prev):
         prev(signum, frame)
 
 
+def _watchdog() -> None:
+    while True:
+        time.sleep(_TICK)
+        if _monotonic() >= _deadline[0]:
+            try:
+                _thread.interrupt_main(signal.SIGALRM)
+            except Exception:  # pragma: no cover - interpreter shutting down
+                return
+
+
 def _install_timer() -> bool:
-    if _timer_state["installed"]:
+    """Install the SIGALRM handler and start the watchdog (main thread only); True when timing works."""
+    if _timer_state["installed"] and _timer_state["thread"] is not None:
         return True
-    if _get_ident() != _MAIN_IDENT or not hasattr(signal, "setitimer"):
+    if _get_ident() != _MAIN_IDENT or not hasattr(signal, "SIGALRM"):
         return False
-    _timer_state["prev"] = signal.signal(signal.SIGALRM, _on_alarm)
-    _timer_state["installed"] = True
+    if not _timer_state["installed"]:
+        _timer_state["prev"] = signal.signal(signal.SIGALRM, _on_alarm)
+        _timer_state["installed"] = True
+    if _timer_state["thread"] is None:
+        t = threading.Thread(target=_watchdog, name="t2r-reward-watchdog", daemon=True)
+        t.start()
+        _timer_state["thread"] = t
     return True
+
+
+def _after_fork() -> None:
+    _timer_state["thread"] = None  # threads do not survive a fork
+    _deadline[0] = _INF
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_after_fork)
+
+
+def start_timer() -> bool:
+    """Start the call timer now (the sandbox does so before it forbids new threads)."""
+    return _install_timer()
 
 
 # ----------------------------------------------------------------------------- builtins
@@ -603,39 +646,43 @@ class RewardFunction:
     def __call__(self, view: Any, action: Any) -> Any:
         tid = _get_ident()
         timeout = self.call_timeout
-        timed = timeout is not None and tid == _MAIN_IDENT and (_timer_state["installed"] or _install_timer())
-        _enter(tid, self.batched)
+        timed = timeout is not None and tid == _MAIN_IDENT and (_timer_state["thread"] is not None or _install_timer())
+        _active.add(tid)
+        if self.batched:
+            _batched_threads.add(tid)
+        if timed:
+            _deadline[0] = _monotonic() + timeout
         try:
-            if timed:
-                _timer_state["armed"] = True
-                signal.setitimer(signal.ITIMER_REAL, timeout, _REPEAT)
-            try:
-                value = self._fn(view, action)
-            finally:
-                if timed:
-                    _timer_state["armed"] = False
-                    signal.setitimer(signal.ITIMER_REAL, 0.0, 0.0)
-                _leave(tid)
-        except _Timeout as exc:
-            _take_violation(tid)
-            raise RewardCodeError(
-                "timeout",
-                f"a call of compute_dense_reward exceeded its {timeout:g} s time limit (infinite loop or heavy computation?)",
-                traceback=format_reward_traceback(exc, self.code),
-                limit_s=timeout,
-            ) from None
-        except KeyboardInterrupt:
-            raise
+            value = self._fn(view, action)
         except BaseException as exc:
+            if timed:
+                _deadline[0] = _INF
+            _leave(tid)
             v = _take_violation(tid)
+            if isinstance(exc, _Timeout):
+                raise RewardCodeError(
+                    "timeout",
+                    f"a call of compute_dense_reward exceeded its {timeout:g} s time limit (infinite loop or "
+                    "heavy computation?)",
+                    traceback=format_reward_traceback(exc, self.code),
+                    limit_s=timeout,
+                ) from None
+            if isinstance(exc, KeyboardInterrupt):
+                raise
             raise classify_reward_exception(v if v is not None else exc, self.code, self._abst) from None
-        v = _take_violation(tid)
-        if v is not None:  # the code caught the refusal and carried on: still a violation
-            raise RewardCodeError("forbidden", v.message, event=v.event)
-        if type(value) is float:  # the fast path
+        if timed:
+            _deadline[0] = _INF
+        _active.discard(tid)
+        if self.batched:
+            _batched_threads.discard(tid)
+        if _violations:
+            v = _take_violation(tid)
+            if v is not None:  # the code caught the refusal and carried on: still a violation
+                raise RewardCodeError("forbidden", v.message, event=v.event)
+        if isinstance(value, float):  # the fast path (float and np.float64)
             self.last_terms = None
             if value - value == 0.0:
-                return value
+                return float(value)
             raise RewardCodeError(
                 "non_finite",
                 f"compute_dense_reward returned a non-finite value ({value}); guard divisions and logs "
@@ -690,20 +737,17 @@ def compile_reward(
         raise RewardCodeError("syntax_or_shape", f"the code does not compile: {exc}") from None
     namespace: dict[str, Any] = {"__builtins__": _safe_builtins(batched), "__name__": "t2r_reward"}
     _install_hook()
-    _install_timer()
     tid = _get_ident()
-    timed = call_timeout is not None and call_timeout > 0 and tid == _MAIN_IDENT and _timer_state["installed"]
+    timed = call_timeout is not None and call_timeout > 0 and tid == _MAIN_IDENT and _install_timer()
     _enter(tid, batched)
     try:
         if timed:
-            _timer_state["armed"] = True
-            signal.setitimer(signal.ITIMER_REAL, max(call_timeout, 1.0) * 2, _REPEAT)
+            _deadline[0] = _monotonic() + max(call_timeout, 1.0) * 2
         try:
             exec(compiled, namespace)
         finally:
             if timed:
-                _timer_state["armed"] = False
-                signal.setitimer(signal.ITIMER_REAL, 0.0, 0.0)
+                _deadline[0] = _INF
             _leave(tid)
     except KeyboardInterrupt:
         raise

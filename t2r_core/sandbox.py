@@ -641,7 +641,9 @@ def _worker_main() -> None:  # pragma: no cover - runs in the child process
         pass
     import importlib
 
-    from t2r_core import plugins, rewardfn  # noqa: F401
+    from t2r_core import plugins, rewardfn
+
+    rewardfn.start_timer()  # its watchdog thread must exist before candidates run with RLIMIT_NPROC = 0
 
     extra = []
     for name, modname in init.get("extra_plugins", []):
