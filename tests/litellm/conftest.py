@@ -26,7 +26,11 @@ def provider() -> Iterator[FakeProvider]:
 @pytest.fixture(autouse=True)
 def _no_real_keys(monkeypatch: pytest.MonkeyPatch) -> None:
     """Tests never see a real key (and never reach a real provider)."""
-    for var in ("OPENAI_API_KEY", "ANTHROPIC_API_KEY", "HUGGINGFACE_API_KEY", "HOSTED_VLLM_API_KEY", "OPENAI_BASE_URL", "OPENAI_API_BASE"):
+    for var in (
+        "OPENAI_API_KEY", "ANTHROPIC_API_KEY", "ANTHROPIC_AUTH_TOKEN", "HUGGINGFACE_API_KEY", "HF_TOKEN",
+        "HOSTED_VLLM_API_KEY", "HOSTED_VLLM_API_BASE", "OPENAI_BASE_URL", "OPENAI_API_BASE", "OLLAMA_API_BASE",
+        "OLLAMA_API_KEY", "T2R_CONFIG",
+    ):
         monkeypatch.delenv(var, raising=False)
     for var in list(os.environ):
         if var.startswith("T2R_LLM__"):

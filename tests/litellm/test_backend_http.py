@@ -281,3 +281,12 @@ def test_client_errors_are_not_retried(provider: FakeProvider, status: int, kind
     assert len(provider.chat_requests()) == 1
     assert kind in info.value.message and "openai/test-model" in info.value.message
     assert info.value.details["status"] == status
+
+
+def test_hf_token_is_used_for_tgi(provider: FakeProvider, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("HUGGINGFACE_API_KEY", raising=False)
+    monkeypatch.setenv("HF_TOKEN", "hf_test")
+    provider.push(Step(replies=["ok"]))
+    backend = _backend(provider, "huggingface/meta-llama/Llama-2-7b-chat-hf", v1=False)
+    assert backend.complete(MESSAGES) == ["ok"]
+    assert provider.chat_requests()[0].headers["authorization"] == "Bearer hf_test"

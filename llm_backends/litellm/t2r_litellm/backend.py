@@ -24,7 +24,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from t2r_core.errors import LLMError
-from t2r_litellm.routes import DEFAULT_BASE, KEY_ENV, KEYLESS, N_NATIVE, Route, resolve
+from t2r_litellm.routes import ALT_KEY_ENV, DEFAULT_BASE, KEY_ENV, KEYLESS, N_NATIVE, Route, resolve
 
 __all__ = ["CallRecord", "LiteLLMBackend", "import_litellm", "OFFLINE_ENV"]
 
@@ -287,6 +287,9 @@ class LiteLLMBackend:
         value = os.environ.get(default_env) if default_env else None
         if value:
             return value
+        for alt in ALT_KEY_ENV.get(provider, ()):
+            if os.environ.get(alt):
+                return os.environ[alt] if alt == "HF_TOKEN" else None  # litellm reads the others itself
         if provider in KEYLESS:
             return None
         if self.config.api_base:

@@ -118,6 +118,14 @@ KEY_ENV: dict[str, str] = {
     "litellm_proxy": "LITELLM_PROXY_API_KEY",
 }
 
+# Other env vars that also configure a provider's credentials. HF_TOKEN is passed
+# on as the key; the others are read by litellm itself.
+ALT_KEY_ENV: dict[str, tuple[str, ...]] = {
+    "anthropic": ("ANTHROPIC_AUTH_TOKEN",),
+    "huggingface": ("HF_TOKEN",),
+    "azure": ("AZURE_OPENAI_API_KEY", "AZURE_AD_TOKEN"),
+}
+
 # Providers that run locally and need no key.
 KEYLESS: frozenset[str] = frozenset({"ollama", "ollama_chat", "vllm", "lm_studio", "llamafile"})
 
