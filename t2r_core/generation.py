@@ -45,6 +45,8 @@ from t2r_core.protocols import (
     TaskSpec,
     ValidationReport,
 )
+from t2r_core.sandbox import sandbox_session
+from t2r_core.sandbox import shutdown_workers as shutdown_sandbox
 
 __all__ = [
     "Feedback",
@@ -59,6 +61,8 @@ __all__ = [
     "generate",
     "resolve_task",
     "load_template",
+    "sandbox_session",
+    "shutdown_sandbox",
 ]
 
 

@@ -361,6 +361,7 @@ def format_reward_traceback(exc: BaseException, code: str, *, limit: int = 6) ->
     out: list[str] = []
     reward_idx = [i for i, f in enumerate(frames) if f.filename == FILENAME]
     keep = frames[reward_idx[0] :] if reward_idx else frames[-1:]
+    keep = [f for f in keep if os.path.basename(f.filename) != "rewardfn.py"]  # the guard's own frames
     if len(keep) > limit:
         keep = keep[:2] + keep[-(limit - 2) :]
     for f in keep:
@@ -369,7 +370,12 @@ def format_reward_traceback(exc: BaseException, code: str, *, limit: int = 6) ->
             out.append(f"  reward code, line {f.lineno}, in {f.name}\n    {src}")
         else:
             out.append(f"  {os.path.basename(f.filename)}, line {f.lineno}, in {f.name}")
-    exc_line = "".join(traceback.format_exception_only(type(exc), exc)).strip()
+    if isinstance(exc, _Forbidden):
+        exc_line = f"refused by the sandbox: {exc.message}"
+    elif isinstance(exc, _Timeout):
+        exc_line = "stopped: the call exceeded its time limit"
+    else:
+        exc_line = "".join(traceback.format_exception_only(type(exc), exc)).strip()
     return "Traceback (most recent call last):\n" + "\n".join(out) + "\n" + exc_line
 
 
@@ -487,7 +493,7 @@ def classify_reward_exception(exc: BaseException, code: str, abstraction: Any = 
     line = _error_line(exc)
     where = f"line {line}: " if line else ""
     if isinstance(exc, _Forbidden):
-        return RewardCodeError("forbidden", exc.message, event=exc.event, line=line, traceback=tb)
+        return RewardCodeError("forbidden", f"{where}{exc.message}", event=exc.event, line=line, traceback=tb)
     if isinstance(exc, _Timeout):
         return RewardCodeError("timeout", f"{where}the reward call exceeded its time limit", line=line, traceback=tb)
     if isinstance(exc, MemoryError):

@@ -56,7 +56,7 @@ def _worker_environ(home: str) -> dict[str, str]:
         OPENBLAS_NUM_THREADS="1",
         MKL_NUM_THREADS="1",
         PYTHONDONTWRITEBYTECODE="1",
-        PYTHONPATH=os.pathsep.join(p for p in sys.path if p),
+        PYTHONPATH=os.pathsep.join(os.path.abspath(p) for p in sys.path if p),
     )
     env.setdefault("MUJOCO_GL", "egl")
     return env
@@ -112,7 +112,7 @@ class SandboxWorker:
             "memory_mb": self.memory_mb,
             "cpu_seconds": self.cpu_seconds,
             "extra_plugins": self.extra_plugins,
-            "sys_path": [p for p in sys.path if p],
+            "sys_path": [os.path.abspath(p) for p in sys.path if p],
         }
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "t2r_core.sandbox"],
