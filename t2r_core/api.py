@@ -40,8 +40,12 @@ _SHORTCUTS = {
     "eval_episodes": ("trainer", "eval_episodes"),
     "checkpoint_every": ("trainer", "checkpoint_every"),
     "video": ("trainer", "video"),
+    "video_every": ("trainer", "video_every"),
     "device": ("trainer", "device"),
 }
+
+
+_SECTIONS = {"llm", "retriever", "trainer", "validation", "plugins"}
 
 
 def _overrides(kw: Mapping[str, Any]) -> dict[str, Any]:
@@ -49,7 +53,7 @@ def _overrides(kw: Mapping[str, Any]) -> dict[str, Any]:
     for k, v in kw.items():
         if v is None:
             continue
-        if k in _SHORTCUTS:
+        if k in _SHORTCUTS and not (k in _SECTIONS and isinstance(v, Mapping)):  # llm="x" vs llm={...}
             sec, key = _SHORTCUTS[k]
             out.setdefault(sec, {})[key] = v
         else:  # a section dict ({"llm": {...}}) or a top-level key (runs_dir)
@@ -83,7 +87,7 @@ class Text2Reward:
         if config is None:
             config = load_config(config_path, overrides=ov)
         elif ov:
-            config = Config.model_validate(_merge(config.to_dict(), ov))
+            config = _validated(_merge(config.to_dict(), ov))
         self.config = config
         self.log = log
         self.progress = progress
@@ -92,7 +96,7 @@ class Text2Reward:
         cfg = self.config
         ov = _overrides(overrides)
         if ov:
-            cfg = Config.model_validate(_merge(cfg.to_dict(), ov))
+            cfg = _validated(_merge(cfg.to_dict(), ov))
         return Pipeline(cfg, log=self.log, progress=self.progress)
 
     # ---------------------------------------------------------------- stages
@@ -161,7 +165,7 @@ def resume(
     from t2r_core.runs import RunStore
 
     run = RunStore(runs_dir).open(str(ref))
-    cfg = Config.model_validate(run.data["config"])
+    cfg = _validated(run.data["config"])
     cfg.runs_dir = str(run.path.parent)
     return Pipeline(cfg, log=log, progress=progress).resume(str(run.path))
 
@@ -178,6 +182,19 @@ def reward_source(reward: str) -> tuple[str, str | None, str | None]:
     from t2r_core.errors import RunError
 
     raise RunError(f"--reward must be 'oracle', 'expert' or a reward file; {reward!r} is none of them")
+
+
+def _validated(data: dict[str, Any]) -> Config:
+    """``Config.model_validate`` with the CLI's error messages (a ConfigError naming the key)."""
+    from pydantic import ValidationError
+
+    from t2r_core.config import _format_error
+    from t2r_core.errors import ConfigError
+
+    try:
+        return Config.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(_format_error(exc, {})) from None
 
 
 def _merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:

@@ -352,10 +352,18 @@ class Pipeline:
             log=self.log,
         )
 
+        video_every = self.config.trainer.video_every
+        render_env: list[Any] = []  # made on the first checkpoint video
+
         def evaluate(policy: Callable[[Any], Any], steps: int) -> EvalPoint:
             point = evaluator(policy, steps)
             run.set_seed(n, seed, steps=int(steps), success_rate=point.success_rate)
+            if video_every and steps > 0 and (steps // video_every > evaluate.last_video // video_every):
+                evaluate.last_video = steps
+                self._checkpoint_video(run, n, sd, policy, steps, render_env)
             return point
+
+        evaluate.last_video = ckpt_steps or 0  # type: ignore[attr-defined]
 
         ctx = TrainContext(
             task=spec,
@@ -388,6 +396,8 @@ class Pipeline:
             raise
         finally:
             evaluator.close()
+            for e in render_env:
+                e.close()
         wall = time.monotonic() - t0 + float(rec.get("wall_time_s") or 0.0)
         final = evaluator.points[-1].success_rate if evaluator.points else None
         run.set_seed(
@@ -402,7 +412,14 @@ class Pipeline:
         training = run.data["training"]
         with run.stage_running(n, "evaluate") as st:
             curves = [read_curve(run.seed_dir(n, s) / "curves.csv") for s in training["seeds"]]
-            finals = [c[-1].success_rate for c in curves if c]
+            # the headline figure: a fresh evaluation of each final policy on more episodes than a curve point
+            episodes = final_episodes(int(training["eval_episodes"]))
+            finals = []
+            for s in training["seeds"]:
+                res = self._rollouts(run, n, s, episodes, seed_offset=FINAL_EVAL_OFFSET)
+                finals.append(sum(res["successes"]) / len(res["successes"]))
+                self.log(f"  seed {s}: final policy succeeded in {finals[-1]:.1%} of {episodes} episodes")
+            st["episodes"] = episodes
             mean = sum(finals) / len(finals) if finals else None
             std = math.sqrt(sum((x - mean) ** 2 for x in finals) / len(finals)) if finals else None
             label = run.iteration(n)["reward_source"]
@@ -513,26 +530,46 @@ class Pipeline:
         shutil.copyfile(out, run.path / name)
         return out
 
-    def evaluate_run(self, ref: str, *, episodes: int | None = None, video: bool = False) -> dict[str, Any]:
-        """Evaluate the final policies of a run's latest iteration afresh (``t2r eval``)."""
+    def _checkpoint_video(self, run: Run, n: int, seed_dir: Path, policy: Callable[[Any], Any], steps: int,
+                          render_env: list[Any]) -> None:
+        """A rollout video of the policy being trained: ``seed-S/videos/step-N.mp4``."""
+        from t2r_core.evaluation import record_video
+
+        os.environ.setdefault("MUJOCO_GL", "egl")
+        spec, abstraction = self.task(run.task_id)
+        try:
+            if not render_env:
+                render_env.append(self.env_factory(run, n, render_mode="rgb_array")(None))
+            out = seed_dir / "videos" / f"step-{steps:09d}.mp4"
+            record_video(render_env[0], abstraction, policy, out, max_steps=spec.max_episode_steps)
+            self.log(f"  video at step {steps}: {out.relative_to(run.path)}")
+        except Exception as exc:  # a missing GL must not stop training
+            self.log(f"  no video at step {steps}: {type(exc).__name__}: {exc}")
+
+    def _rollouts(self, run: Run, n: int, seed: int, episodes: int, *, seed_offset: int) -> dict[str, Any]:
+        """``episodes`` deterministic episodes of one seed's final policy (fixed reset seeds)."""
         from t2r_core.evaluation import EVAL_SEED_BASE, run_episodes
 
+        spec, abstraction = self.task(run.task_id)
+        env = self.env_factory(run, n)(None)
+        try:
+            return run_episodes(env, abstraction, self.policy(run, n, seed), episodes,
+                                seed=EVAL_SEED_BASE + seed_offset + 1000 * seed, max_steps=spec.max_episode_steps,
+                                progress=self.progress)
+        finally:
+            env.close()
+
+    def evaluate_run(self, ref: str, *, episodes: int | None = None, video: bool = False) -> dict[str, Any]:
+        """Evaluate the final policies of a run's latest iteration afresh (``t2r eval``)."""
         run = self.store.open(ref)
         it = run.iteration()
         n = it["n"]
-        spec, abstraction = self.task(run.task_id)
         episodes = episodes or int(run.data["training"]["eval_episodes"])
         per_seed = {}
         for seed in run.data["training"]["seeds"]:
             if not (run.seed_dir(n, seed) / "policy.zip").exists() and run.seed_record(n, seed).get("state") != "done":
                 continue
-            env = self.env_factory(run, n)(None)
-            try:
-                res = run_episodes(env, abstraction, self.policy(run, n, seed), episodes,
-                                   seed=EVAL_SEED_BASE + 7 + 1000 * seed, max_steps=spec.max_episode_steps,
-                                   progress=self.progress)
-            finally:
-                env.close()
+            res = self._rollouts(run, n, seed, episodes, seed_offset=REEVAL_OFFSET)
             sr = sum(res["successes"]) / len(res["successes"])
             per_seed[str(seed)] = {
                 "success_rate": sr,
@@ -585,6 +622,15 @@ class Pipeline:
             reward_path=(run.iter_dir(n) / "reward.py") if (run.iter_dir(n) / "reward.py").exists() else None,
             error=run.data.get("error"),
         )
+
+
+FINAL_EVAL_OFFSET = 500  # reset seeds of the final evaluation: not those of the curve points
+REEVAL_OFFSET = 700  # ... nor those of `t2r eval`
+
+
+def final_episodes(eval_episodes: int) -> int:
+    """Episodes of the final evaluation of each seed: at least 20, at least a curve point's."""
+    return max(20, eval_episodes)
 
 
 def _observation(run: Run, n: int) -> str:

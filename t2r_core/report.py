@@ -120,8 +120,10 @@ def _iteration_html(run: Run, it: dict[str, Any], prev: dict[str, Any] | None) -
         sd = ev.get("success_std")
         seeds = ev.get("seeds") or {}
         parts.append(
-            f'<p>Success rate (final evaluation): <span class="big">{_pct(ev["success_rate"])}</span>'
+            f'<p>Success rate of the final policy: <span class="big">{_pct(ev["success_rate"])}</span>'
             + (f" ± {_pct(sd)} over {len(seeds)} seeds" if len(seeds) > 1 else "")
+            + (f" ({_e(ev['episodes'])} episodes per seed, the task's success criterion)" if ev.get("episodes")
+               else "")
             + "</p>"
         )
     parts.append("</div>")
@@ -141,6 +143,16 @@ def _iteration_html(run: Run, it: dict[str, Any], prev: dict[str, Any] | None) -
         media.append(f"<p class='err'>No video: {_e(ev['video_error'])}</p>")
     if media:
         parts.append('<h3>Learning curve and rollout</h3><div class="media">' + "".join(media) + "</div>")
+    during = sorted(d.glob("seed-*/videos/step-*.mp4"))
+    if during:
+        items = []
+        for v in during:
+            steps = int(v.stem.split("-")[1])
+            items.append(f'<figure><video class="t2r-media" src="{_e(v.relative_to(run.path))}" controls muted '
+                         f'playsinline preload="auto"></video><figcaption>{_e(v.parent.parent.name)}, '
+                         f"step {steps}</figcaption></figure>")
+        parts.append("<details><summary><b>Videos during training</b> "
+                     f"({len(during)})</summary><div class='media'>{''.join(items)}</div></details>")
 
     # per seed
     seeds = it.get("seeds") or {}

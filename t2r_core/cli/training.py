@@ -55,11 +55,13 @@ def _training_options(f):
     f = click.option("--episodes", "eval_episodes", type=int, default=None, help="episodes per evaluation")(f)
     f = click.option("--hp", multiple=True, metavar="KEY=VALUE", help="hyper-parameter override (repeatable)")(f)
     f = click.option("--video/--no-video", default=None, help="record a rollout video of the final policy")(f)
+    f = click.option("--video-every", type=int, default=None, metavar="N",
+                     help="also record a video of the policy every N steps of training")(f)
     f = click.option("--progress/--no-progress", default=None, help="progress bars (default: when on a terminal)")(f)
     return f
 
 
-def _overrides(trainer, steps, seeds, eval_every, eval_episodes, hp, video, llm=None) -> dict[str, Any]:
+def _overrides(trainer, steps, seeds, eval_every, eval_episodes, hp, video, video_every=None, llm=None) -> dict:
     return {
         "llm": {"model": llm},
         "trainer": {
@@ -70,6 +72,7 @@ def _overrides(trainer, steps, seeds, eval_every, eval_episodes, hp, video, llm=
             "eval_episodes": eval_episodes,
             "hyperparams": _parse_hp(hp) or None,
             "video": video,
+            "video_every": video_every,
         },
     }
 
@@ -126,13 +129,13 @@ def register(cli: click.Group) -> None:
     @_training_options
     @json_option
     @click.pass_obj
-    def train_cmd(state, task, reward, trainer, steps, seeds, eval_every, eval_episodes, hp, video, progress,
-                  as_json) -> None:
+    def train_cmd(state, task, reward, trainer, steps, seeds, eval_every, eval_episodes, hp, video, video_every,
+                  progress, as_json) -> None:
         """Train TASK on a given reward, evaluate it and write the report."""
         from t2r_core.api import reward_source
         from t2r_core.pipeline import Pipeline
 
-        cfg = state.config(_overrides(trainer, steps, seeds, eval_every, eval_episodes, hp, video))
+        cfg = state.config(_overrides(trainer, steps, seeds, eval_every, eval_episodes, hp, video, video_every))
         pipe = Pipeline(cfg, log=_logger(as_json), progress=_progress(progress))
         source, code, path = reward_source(reward)
         run = pipe.create_run(task, reward=source, reward_code=code, reward_file=path)
@@ -149,7 +152,7 @@ def register(cli: click.Group) -> None:
     @json_option
     @click.pass_obj
     def run_cmd(state, task, instruction, llm, resume_ref, trainer, steps, seeds, eval_every, eval_episodes, hp,
-                video, progress, as_json, record=None) -> None:
+                video, video_every, progress, as_json, record=None) -> None:
         """generate -> validate -> train -> evaluate -> report for TASK."""
         from t2r_core.pipeline import Pipeline
 
@@ -164,7 +167,8 @@ def register(cli: click.Group) -> None:
             return
         if not task:
             raise click.UsageError("give a TASK (see `t2r tasks list`) or --resume RUN")
-        cfg = state.config(_overrides(trainer, steps, seeds, eval_every, eval_episodes, hp, video, llm=llm))
+        cfg = state.config(_overrides(trainer, steps, seeds, eval_every, eval_episodes, hp, video, video_every,
+                                      llm=llm))
         if record:
             cfg.llm.record = record
         pipe = Pipeline(cfg, log=log, progress=_progress(progress))

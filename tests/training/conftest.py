@@ -23,5 +23,5 @@ def ppo_run(tmp_path_factory, mujoco_available):
     """One short real PPO run with a generated (library) reward, a video and a report; shared by tests."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     runs = tmp_path_factory.mktemp("runs-ppo")
-    api = t2r_api(runs, hyperparams=FAST_PPO, eval_every=2048, eval_episodes=3, video=True)
+    api = t2r_api(runs, hyperparams=FAST_PPO, eval_every=2048, eval_episodes=3, video=True, video_every=4096)
     return api.run(TASK, steps=4096)

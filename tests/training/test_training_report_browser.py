@@ -37,8 +37,12 @@ def test_report_plot_and_video_load_in_chromium(ppo_run, tmp_path):
     assert m, p.stdout[:500]
     root = m.group(0)
     # set by the report's own script from img.naturalWidth and video.readyState
-    assert 'data-images="1:1"' in root, root
-    assert 'data-videos="1:1"' in root, root
+    images = re.search(r'data-images="(\d+):(\d+)"', root)
+    videos = re.search(r'data-videos="(\d+):(\d+)"', root)
+    assert images and videos, root
+    assert images.group(1) == images.group(2) == "1", root  # the success plot, naturalWidth > 0
+    # the final rollout and the one recorded during training, readyState >= HAVE_CURRENT_DATA
+    assert videos.group(1) == videos.group(2) == "2", root
     assert 'data-media-ok="true"' in root, root
     # and the page shows what a reader needs
     dom = p.stdout

@@ -33,11 +33,14 @@ def test_ppo_run_with_generated_reward(ppo_run):
     steps = [p.steps for p in seed.curve]
     assert steps[0] == 0 and steps[-1] >= 4096 and steps == sorted(set(steps))
     assert all(0.0 <= p.success_rate <= 1.0 and p.episodes == 3 for p in seed.curve)
-    assert res.success_rate == seed.curve[-1].success_rate
+    ev = stages["evaluate"]
+    assert ev["episodes"] == 20 and res.success_rate == ev["seeds"]["0"]  # a fresh final evaluation
+    assert res.success_rate in {k / 20 for k in range(21)}
     assert seed.policy_path is not None and seed.policy_path.stat().st_size > 0
     assert (seed.dir / "checkpoints" / "latest.json").is_file()
     assert list((seed.dir / "tb").rglob("events.out.tfevents.*")), "TensorBoard scalars"
     assert res.report_path is not None and res.video_path is not None
+    assert [v.name for v in (seed.dir / "videos").glob("*.mp4")] == ["step-000004096.mp4"]  # video_every
     hp = data["training"]["hyperparams"]
     assert hp["n_envs"] == 4 and hp["n_steps"] == 512  # the table's 2048-step rollout kept with 4 envs
     assert hp["net_arch"] == [256, 256]  # the task's table
@@ -61,7 +64,9 @@ def test_several_seeds_give_mean_and_std(tmp_path, mujoco_available):
     res = api.train(TASK, reward="expert", seeds=[0, 1], steps=2048)
     assert res.state == "done"
     assert sorted(res.curves) == [0, 1] and all(len(c) == 2 for c in res.curves.values())
-    finals = [c[-1].success_rate for c in res.curves.values()]
+    data = json.loads((res.path / "run.json").read_text())
+    finals = list(data["iterations"][0]["stages"]["evaluate"]["seeds"].values())
+    assert len(finals) == 2
     assert res.success_rate == pytest.approx(sum(finals) / 2)
     assert res.success_std == pytest.approx(abs(finals[0] - finals[1]) / 2)
     assert res.plot_path is not None and res.plot_path.is_file()
