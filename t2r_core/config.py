@@ -74,6 +74,7 @@ class TrainerConfig(_Section):
     eval_episodes: int = Field(5, ge=1, le=1000, description="episodes per evaluation")
     checkpoint_every: int | None = Field(None, ge=1, description="steps between checkpoints")
     video: bool = Field(True, description="record a rollout video of the final policy")
+    video_every: int | None = Field(None, ge=1, description="also record a video every N steps during training")
     device: Literal["cpu", "cuda", "auto"] = Field("cpu", description="torch device")
 
 
