@@ -62,6 +62,14 @@ def _worker_environ(home: str) -> dict[str, str]:
     return env
 
 
+_PHASE_WHAT = {
+    "env": "building the environment",
+    "load": "loading the reward module",
+    "call": "a call of compute_dense_reward",
+    "step": "stepping the environment",
+}
+
+
 def _signal_name(rc: int) -> str:
     try:
         return signal.Signals(-rc).name
@@ -284,12 +292,7 @@ class SandboxWorker:
     def _timed_out(self, phase: str, call_timeout: float) -> ValidationReport:
         self.restarts += 1
         self.close()
-        what = {
-            "env": "building the environment",
-            "load": "loading the reward module",
-            "call": "a call of compute_dense_reward",
-            "step": "stepping the environment",
-        }.get(phase, phase)
+        what = _PHASE_WHAT.get(phase, phase)
         if phase in {"load", "call"}:
             return ValidationReport(
                 False,
@@ -329,11 +332,13 @@ class SandboxWorker:
                 {"phase": phase, "exit": rc, "stderr": tail[-800:]},
             )
         how = _signal_name(rc) if rc is not None and rc < 0 else f"exit code {rc}"
-        error_type = "runtime_error" if phase in {"load", "call"} else "runtime_error"
+        during = {"call": "running compute_dense_reward", "load": "loading the reward module"}.get(
+            phase, _PHASE_WHAT.get(phase, phase)
+        )
         return ValidationReport(
             False,
-            error_type,
-            f"the sandbox process died while {phase} ({how}); the candidate crashed it",
+            "runtime_error",
+            f"the sandbox process died while {during} ({how}); the candidate crashed it",
             {"phase": phase, "exit": rc, "stderr": tail[-800:]},
         )
 
