@@ -136,6 +136,19 @@ FORBIDDEN_ATTRS: frozenset[str] = frozenset(
     resource inspect marshal""".split()
 )
 
+#: Attribute name prefixes refused anywhere: callbacks that library code would run later, outside the guard
+#: (``tensor.register_hook``), and process-wide settings of numpy/torch.
+FORBIDDEN_ATTR_PREFIXES: tuple[str, ...] = (
+    "register_",
+    "seterr",
+    "setbufsize",
+    "set_default_",
+    "set_num_",
+    "set_printoptions",
+    "set_flush_denormal",
+    "use_deterministic",
+)
+
 #: Attribute names refused on modules only (``np.save``, ``torch.load``).
 MODULE_ONLY_ATTRS: frozenset[str] = frozenset({"save", "load", "fromstring", "frombuffer", "set_printoptions"})
 
@@ -241,6 +254,7 @@ class _Checker(ast.NodeVisitor):
         self.self_attrs: set[str] = set()
         self.parents: dict[int, ast.AST] = {}
         self.bound: set[str] = set()  # names the code binds itself
+        self.imported: set[str] = set()  # names bound by imports (modules, library functions and classes)
 
     def run(self, tree: ast.Module) -> None:
         for parent in ast.walk(tree):
@@ -267,6 +281,7 @@ class _Checker(ast.NodeVisitor):
                 if verdict:
                     raise _err(verdict[0], verdict[1], node, module=a.name)
                 self.imports.append(a.name)
+                self.imported.add(a.asname or a.name.split(".")[0])
                 if a.asname:
                     self.module_aliases[a.asname] = a.name
                 else:
@@ -288,6 +303,7 @@ class _Checker(ast.NodeVisitor):
                     )
                 if a.name.startswith("_"):
                     raise _err("forbidden", f"private name {a.name!r} of {mod} may not be imported", node)
+                self.imported.add(a.asname or a.name)
                 full = f"{mod}.{a.name}"
                 if module_allowed(full, batched=self.batched) and (a.name[:1].islower()):
                     self.module_aliases[a.asname or a.name] = full
@@ -328,6 +344,8 @@ class _Checker(ast.NodeVisitor):
                     node,
                 )
             self._check_attr_name(name_node.value, node.args[0], node)
+            if fn in {"setattr", "delattr"}:
+                self._check_not_library(node.args[0], node)
             if fn == "setattr" and isinstance(node.args[0], ast.Name) and node.args[0].id == "self":
                 self.self_attrs.add(name_node.value)
         self.generic_visit(node)
@@ -348,6 +366,13 @@ class _Checker(ast.NodeVisitor):
                 node,
                 name=attr,
             )
+        if attr.startswith(FORBIDDEN_ATTR_PREFIXES):
+            raise _err(
+                "forbidden",
+                f"{attr!r} is not allowed in reward code (callbacks and process-wide settings of the libraries)",
+                node,
+                name=attr,
+            )
         root, chain = _attr_chain(value)
         on_module = isinstance(root, ast.Name) and root.id in self.module_aliases
         if on_module and attr in MODULE_ONLY_ATTRS:
@@ -363,8 +388,21 @@ class _Checker(ast.NodeVisitor):
                 name=attr,
             )
 
+    def _check_not_library(self, target: ast.AST, node: ast.AST) -> None:
+        root, chain = _attr_chain(target)
+        while isinstance(root, ast.Subscript | ast.Attribute):
+            root, more = _attr_chain(root.value if isinstance(root, ast.Subscript) else root)
+        if isinstance(root, ast.Name) and root.id in self.imported:
+            raise _err(
+                "forbidden",
+                f"reward code may not modify the library object {root.id!r} (it is shared by everything else)",
+                node,
+            )
+
     def visit_Attribute(self, node: ast.Attribute) -> None:
         self._check_attr_name(node.attr, node.value, node)
+        if isinstance(node.ctx, ast.Store | ast.Del):
+            self._check_not_library(node.value, node)
         if isinstance(node.value, ast.Name) and node.value.id == "self" and isinstance(node.ctx, ast.Store | ast.Del):
             self.self_attrs.add(node.attr)
         root, chain = _attr_chain(node)
@@ -407,6 +445,24 @@ class _Checker(ast.NodeVisitor):
 
     def visit_AsyncFunctionDef(self, node: ast.AsyncFunctionDef) -> None:
         raise _err("forbidden", "async functions are not allowed in reward code", node)
+
+    def visit_Yield(self, node: ast.Yield) -> None:
+        raise _err(
+            "forbidden",
+            "generator functions (yield) are not allowed in reward code: their cleanup would run outside the guard",
+            node,
+        )
+
+    def visit_YieldFrom(self, node: ast.YieldFrom) -> None:
+        self.visit_Yield(node)  # type: ignore[arg-type]
+
+    def visit_ClassDef(self, node: ast.ClassDef) -> None:
+        # a class's special methods (__del__, __float__, __getattr__, ...) would run later, outside the guard
+        raise _err(
+            "forbidden",
+            f"class definitions ({node.name!r}) are not allowed in reward code; write helper functions instead",
+            node,
+        )
 
     def visit_Global(self, node: ast.Global) -> None:
         self.generic_visit(node)

@@ -89,7 +89,6 @@ _REFUSED_PREFIXES = (
     "resource.",
     "signal.",
     "syslog.",
-    "marshal.",
     "pickle.",
     "tempfile.",
     "glob.",
@@ -310,11 +309,11 @@ def _print(*args: Any, **kwargs: Any) -> None:
 
 _SAFE_BUILTIN_NAMES = """abs all any ascii bin bool bytes callable chr classmethod complex dict divmod enumerate
 filter float format frozenset hash hex id int isinstance issubclass iter len list map max min next oct ord pow
-property range repr reversed round set slice sorted staticmethod str sum super tuple type zip
+property range repr reversed round set slice sorted staticmethod str sum super tuple zip
 Exception ArithmeticError AssertionError AttributeError IndexError KeyError LookupError NameError
 NotImplementedError OverflowError RuntimeError StopIteration TypeError ValueError ZeroDivisionError
 FloatingPointError ImportError UserWarning Warning RuntimeWarning DeprecationWarning
-NotImplemented Ellipsis False True None __build_class__""".split()
+NotImplemented Ellipsis False True None""".split()
 
 _real_import = _builtins.__import__
 
@@ -658,8 +657,13 @@ class RewardFunction:
             _batched_threads.add(tid)
         if timed:
             _deadline[0] = _monotonic() + timeout
+        converted = False
         try:
             value = self._fn(view, action)
+            if not isinstance(value, float):
+                # anything but a float is converted while still guarded: its methods are not trusted
+                value = self._convert(value)
+                converted = True
         except BaseException as exc:
             if timed:
                 _deadline[0] = _INF
@@ -685,15 +689,20 @@ class RewardFunction:
             v = _take_violation(tid)
             if v is not None:  # the code caught the refusal and carried on: still a violation
                 raise RewardCodeError("forbidden", v.message, event=v.event)
-        if isinstance(value, float):  # the fast path (float and np.float64)
-            self.last_terms = None
-            if value - value == 0.0:
-                return float(value)
-            raise RewardCodeError(
-                "non_finite",
-                f"compute_dense_reward returned a non-finite value ({value}); guard divisions and logs "
-                "(e.g. np.clip, + 1e-8)",
-            )
+        if converted:
+            return value
+        # the fast path: a float (or np.float64)
+        self.last_terms = None
+        if value - value == 0.0:
+            return float(value)
+        raise RewardCodeError(
+            "non_finite",
+            f"compute_dense_reward returned a non-finite value ({value}); guard divisions and logs "
+            "(e.g. np.clip, + 1e-8)",
+        )
+
+    def _convert(self, value: Any) -> Any:
+        """A non-float return value as float (vector when batched); sets ``last_terms``."""
         terms = None
         if isinstance(value, tuple) and len(value) == 2 and isinstance(value[1], Mapping):
             value, raw_terms = value

@@ -116,12 +116,30 @@ def test_torch_only_for_batched():
         "self.agent._env",
         "np._core",
         "distance.os",
+        "np.seterrcall(print)",
+        "np.seterr(all='call')",
+        "action.register_hook(print)",
+        "np.pi = 3.0",
+        "np.linalg.norm = abs",
+        "setattr(np, 'pi', 3.0)",
+        "distance.cdist = max",
+        "del np.pi",
     ],
 )
 def test_forbidden_constructs(line):
     e = _err(body(line + "\nreturn 0.0", "import numpy as np\nfrom scipy.spatial import distance"))
     assert e.error_type == "forbidden", e.reason
     assert "line" in e.reason
+
+
+def test_classes_and_generators_are_refused():
+    """Their special methods and cleanup (__del__, __float__, finally after yield) would run outside the guard."""
+    e = _err("class Sneaky:\n    def __del__(self):\n        pass\n" + body("return 0.0"))
+    assert e.error_type == "forbidden" and "class definitions" in e.reason
+    e = _err("def g():\n    try:\n        yield 1\n    finally:\n        pass\n" + body("return 0.0"))
+    assert e.error_type == "forbidden" and "generator" in e.reason
+    assert _err("def g():\n    yield from [1]\n" + body("return 0.0")).error_type == "forbidden"
+    check_code(body("return float(sum(x * x for x in action))"))  # generator expressions are fine
 
 
 def test_bare_except_and_base_exception_are_refused():
@@ -154,7 +172,8 @@ def test_scipy_chains_stay_inside_the_allowed_modules():
             "def compute_dense_reward(self, action):\n    return 0.0\ndef compute_dense_reward(self, action):\n    return 1.0\n",
             "2 times",
         ),
-        ("class R:\n    def compute_dense_reward(self, action):\n        return 0.0\n", "module-level"),
+        ("def f():\n    def compute_dense_reward(self, action):\n        return 0.0\n", "module-level"),
+        ("class R:\n    def compute_dense_reward(self, action):\n        return 0.0\n", "class definitions"),
         ("async def compute_dense_reward(self, action):\n    return 0.0\n", "forbidden"),
     ],
 )

@@ -200,6 +200,12 @@ def test_guard_is_per_thread(view, tmp_path):
     assert done.is_set() and target.read_text() == "ok"
 
 
+def test_no_class_factory_in_builtins(view):
+    """type(name, bases, dict) would build a class whose dunder methods run unguarded; it is not available."""
+    e = raises(fn("X = type('X', (), {'__float__': lambda s: 0.0})\nreturn X()"), view)
+    assert e.error_type == "runtime_error" and "type" in e.reason
+
+
 def test_reward_function_pickles(view):
     r = compile_reward(EXPERT, abstraction=DESCRIPTION)
     r2 = pickle.loads(pickle.dumps(r))
