@@ -42,12 +42,12 @@ def main() -> None:
     from stable_baselines3 import PPO
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
+    from t2r_sb3.trainers import SB3Trainer, _split
 
     from t2r_core.plugins import get_registry
     from t2r_core.protocols import EvalPoint, TrainContext
     from t2r_core.rewardfn import compile_reward
     from t2r_core.wrapper import RewardWrapper
-    from t2r_sb3.trainers import SB3Trainer, _split
 
     torch.set_num_threads(1)
     reg = get_registry()
@@ -63,26 +63,29 @@ def main() -> None:
         env = abstraction.make_env(spec, seed=seed)
         return RewardWrapper(env, abstraction, compile_reward(code, abstraction=description))
 
-    def plain() -> float:
+    def plain() -> tuple[float, float]:
+        # timed like the trainer: build the envs and the model, learn, save the policy
+        t0, c0 = time.perf_counter(), time.process_time()
         venv = DummyVecEnv([lambda i=i: Monitor(abstraction.make_env(spec, seed=i)) for i in range(n_envs)])
         model = PPO("MlpPolicy", venv, policy_kwargs=policy_kwargs, seed=0, verbose=0, device="cpu", **algo_kwargs)
-        t0 = time.perf_counter()
         model.learn(args.steps)
-        dt = time.perf_counter() - t0
+        with tempfile.TemporaryDirectory() as tmp:
+            model.save(Path(tmp) / "policy.zip")
+        dt, dc = time.perf_counter() - t0, time.process_time() - c0
         venv.close()
-        return model.num_timesteps / dt
+        return model.num_timesteps / dt, model.num_timesteps / dc
 
-    def t2r() -> float:
+    def t2r() -> tuple[float, float]:
         with tempfile.TemporaryDirectory() as tmp:
             ctx = TrainContext(
                 task=spec, seed=0, total_steps=args.steps, hyperparams=dict(hp), run_dir=Path(tmp),
                 make_env=wrapped_env, evaluate=lambda policy, steps: EvalPoint(steps, 0.0, 0.0, 0.0),
                 eval_every=0, checkpoint_dir=Path(tmp) / "checkpoints", checkpoint_every=0, log=lambda m: None,
             )
-            t0 = time.perf_counter()
-            res = trainer.train(ctx)
-            dt = time.perf_counter() - t0
-        return res.steps / dt
+            t0, c0 = time.perf_counter(), time.process_time()
+            res = trainer.train(ctx)  # includes building the envs and the model, and saving policy.zip
+            dt, dc = time.perf_counter() - t0, time.process_time() - c0
+        return res.steps / dt, res.steps / dc
 
     # the reward path alone: wrapper + view + guarded call, per env step
     env = wrapped_env(0)
@@ -90,31 +93,36 @@ def main() -> None:
     for e in (env, raw):
         e.reset(seed=0)
     a = env.action_space.sample() * 0.0
-    n = 3000
+    n = 2000
 
     def loop(e) -> float:
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for _ in range(n):
             _, _, term, trunc, _ = e.step(a)
             if term or trunc:
                 e.reset()
-        return (time.perf_counter() - t0) / n * 1e6
+        return (time.process_time() - t0) / n * 1e6
 
-    loop(env), loop(raw)
-    wrapped_us, raw_us = loop(env), loop(raw)
+    wrapped_us = min(loop(env) for _ in range(5))  # CPU time, best of 5: robust to other processes
+    raw_us = min(loop(raw) for _ in range(5))
 
     print(f"task {spec.id}, sb3-ppo {dict(hp)}")
     print(f"{args.steps} steps per arm, {args.repeats} repeats (alternating), torch threads 1, cpu")
-    rates: dict[str, list[float]] = {"plain": [], "t2r": []}
+    wall: dict[str, list[float]] = {"plain": [], "t2r": []}
+    cpu: dict[str, list[float]] = {"plain": [], "t2r": []}
     for r in range(args.repeats):
         for name, fn in (("plain", plain), ("t2r", t2r)) if r % 2 == 0 else (("t2r", t2r), ("plain", plain)):
-            rates[name].append(fn())
-            print(f"  repeat {r}: {name:5s} {rates[name][-1]:8.0f} steps/s", flush=True)
-    p, t = statistics.median(rates["plain"]), statistics.median(rates["t2r"])
-    print(f"plain SB3 PPO, native reward : {p:8.0f} steps/s (median)")
-    print(f"t2r sb3-ppo, generated reward: {t:8.0f} steps/s (median)")
-    print(f"ratio t2r / plain            : {t / p:8.3f}  (target >= 0.95)")
-    print(f"env step alone: {raw_us:.1f} us; with RewardWrapper + view + reward: {wrapped_us:.1f} us "
+            w, c = fn()
+            wall[name].append(w)
+            cpu[name].append(c)
+            print(f"  repeat {r}: {name:5s} {w:8.0f} steps/s wall, {c:8.0f} steps per CPU-second", flush=True)
+    p, t = statistics.median(wall["plain"]), statistics.median(wall["t2r"])
+    pc, tc = statistics.median(cpu["plain"]), statistics.median(cpu["t2r"])
+    print(f"plain SB3 PPO, native reward : {p:8.0f} steps/s wall, {pc:8.0f} steps/CPU-s (medians)")
+    print(f"t2r sb3-ppo, generated reward: {t:8.0f} steps/s wall, {tc:8.0f} steps/CPU-s (medians)")
+    print(f"ratio t2r / plain            : {t / p:8.3f} wall, {tc / pc:8.3f} CPU  (target >= 0.95; on a shared "
+          "machine the CPU ratio is the steadier figure)")
+    print(f"env step alone: {raw_us:.1f} us CPU; with RewardWrapper + view + reward: {wrapped_us:.1f} us "
           f"(+{wrapped_us - raw_us:.1f} us per step)")
 
 

@@ -143,6 +143,21 @@ class Text2Reward:
         run = pipe.create_run(task, reward="generate", instruction=instruction)
         return pipe.execute(run)
 
+    def iterate(self, run: str | os.PathLike[str], *, feedback: str | None = None,
+                reward_code: str | None = None) -> RunResult:
+        """Append a feedback iteration (``iter-(N+1)``) to a run and run it; earlier iterations are kept.
+
+        Without ``reward_code`` the reward is generated again from the
+        previous code, what was observed and ``feedback``.
+        """
+        from t2r_core.runs import RunStore
+
+        r = RunStore(self.config.runs_dir).open(str(run))
+        cfg = _validated(r.data["config"])
+        cfg.runs_dir = str(r.path.parent)
+        pipe = Pipeline(cfg, log=self.log, progress=self.progress)
+        return pipe.add_iteration(str(r.path), feedback=feedback, reward_code=reward_code)
+
     def resume(self, run: str | os.PathLike[str]) -> RunResult:
         """Continue a run that was interrupted (or killed), with the configuration it was started with."""
         return resume(run, runs_dir=self.config.runs_dir, log=self.log, progress=self.progress)

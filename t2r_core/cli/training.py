@@ -36,7 +36,16 @@ def _seeds(text: str | None) -> list[int] | None:
         raise click.BadParameter(f"seeds must look like 0,1,2 or 0-4 (got {text!r})", param_hint="--seeds") from None
 
 
-def _logger(as_json: bool):
+def _logger(as_json: bool, progress: bool = False):
+    """Log lines: stdout (stderr with --json); through tqdm.write while progress bars are drawn."""
+    if progress:
+        from tqdm.auto import tqdm
+
+        def log_bar(msg: str) -> None:
+            tqdm.write(msg, file=sys.stderr if as_json else sys.stdout)
+
+        return log_bar
+
     def log(msg: str) -> None:
         click.echo(msg, err=as_json)
 
@@ -136,7 +145,7 @@ def register(cli: click.Group) -> None:
         from t2r_core.pipeline import Pipeline
 
         cfg = state.config(_overrides(trainer, steps, seeds, eval_every, eval_episodes, hp, video, video_every))
-        pipe = Pipeline(cfg, log=_logger(as_json), progress=_progress(progress))
+        pipe = Pipeline(cfg, log=_logger(as_json, _progress(progress)), progress=_progress(progress))
         source, code, path = reward_source(reward)
         run = pipe.create_run(task, reward=source, reward_code=code, reward_file=path)
         _finish(_execute(pipe, run, as_json), as_json)
@@ -156,7 +165,7 @@ def register(cli: click.Group) -> None:
         """generate -> validate -> train -> evaluate -> report for TASK."""
         from t2r_core.pipeline import Pipeline
 
-        log = _logger(as_json)
+        log = _logger(as_json, _progress(progress))
         if resume_ref:
             from t2r_core.api import resume
 

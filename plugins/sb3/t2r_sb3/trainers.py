@@ -19,6 +19,7 @@ level imports torch or stable-baselines3.
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import json
 import os
@@ -323,6 +324,15 @@ class SB3Trainer:
         def save_checkpoint(steps: int) -> None:
             ckpts.save(model, steps, replay=self.off_policy, vecnorm=vecnorm)
 
+        points: list[Any] = []  # the EvalPoints of this call (after the checkpoint when resuming)
+        evaluate = ctx.evaluate
+
+        def record(policy: Callable[[Any], Any], steps: int) -> Any:
+            points.append(evaluate(policy, steps))
+            return points[-1]
+
+        ctx = dataclasses.replace(ctx, evaluate=record)
+
         # 4. learn: evaluate and checkpoint from a callback
         if start == 0 and ctx.eval_every:
             ctx.evaluate(policy_fn, 0)
@@ -356,8 +366,9 @@ class SB3Trainer:
             trainer=self.name,
             seed=ctx.seed,
             steps=steps,
-            curve=[],  # the core's evaluator holds the curve
+            curve=points,
             model_path=model_path,
+            final_success_rate=points[-1].success_rate if points else 0.0,
             wall_time_s=time.monotonic() - t0,
             extra={"hyperparams": _jsonable(hp), "resumed_from": start},
         )
