@@ -26,6 +26,7 @@ that says what to change.
 from __future__ import annotations
 
 import ast
+import re
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
@@ -133,7 +134,9 @@ FORBIDDEN_ATTRS: frozenset[str] = frozenset(
     f_back f_globals f_locals f_builtins f_code f_trace f_lasti tb_frame tb_next tb_lasti co_code co_consts
     func_globals func_code func_closure mro im_func im_self
     os sys subprocess builtins shutil socket ctypes importlib pickle pathlib threading multiprocessing signal
-    resource inspect marshal""".split()
+    resource inspect marshal operator functools types gc weakref warnings linecache traceback io tempfile glob
+    copyreg contextlib atexit faulthandler runpy pdb bdb posix nt _thread pty fcntl mmap sqlite3 ssl urllib
+    http asyncio concurrent sysconfig pkgutil zipimport shelve dill cloudpickle attrgetter methodcaller""".split()
 )
 
 #: Attribute name prefixes refused anywhere: callbacks that library code would run later, outside the guard
@@ -153,6 +156,7 @@ FORBIDDEN_ATTR_PREFIXES: tuple[str, ...] = (
 MODULE_ONLY_ATTRS: frozenset[str] = frozenset({"save", "load", "fromstring", "frombuffer", "set_printoptions"})
 
 _ATTR_FUNCS = ("getattr", "setattr", "delattr", "hasattr")
+_DUNDER_IN_STR = re.compile(r"__[A-Za-z]\w*__")
 
 
 def _err(error_type: str, message: str, node: ast.AST | None = None, **details: Any) -> RewardCodeError:
@@ -310,6 +314,14 @@ class _Checker(ast.NodeVisitor):
             self.imports.append(mod)
 
     # -- names ------------------------------------------------------------------
+    def visit_Constant(self, node: ast.Constant) -> None:
+        if isinstance(node.value, str) and _DUNDER_IN_STR.search(node.value):
+            raise _err(
+                "forbidden",
+                f"the string {node.value[:40]!r} names a dunder attribute; reward code may not use introspection",
+                node,
+            )
+
     def visit_Name(self, node: ast.Name) -> None:
         if node.id in FORBIDDEN_NAMES and (
             node.id not in self.bound

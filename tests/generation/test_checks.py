@@ -124,6 +124,10 @@ def test_torch_only_for_batched():
         "setattr(np, 'pi', 3.0)",
         "distance.cdist = max",
         "del np.pi",
+        "np.ma.core.operator.attrgetter('x')",
+        "np.polynomial.polyutils.functools",
+        "'{0.__class__}'.format(self)",
+        "d = {'__float__': 1}",
     ],
 )
 def test_forbidden_constructs(line):

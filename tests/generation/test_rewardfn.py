@@ -202,7 +202,7 @@ def test_guard_is_per_thread(view, tmp_path):
 
 def test_no_class_factory_in_builtins(view):
     """type(name, bases, dict) would build a class whose dunder methods run unguarded; it is not available."""
-    e = raises(fn("X = type('X', (), {'__float__': lambda s: 0.0})\nreturn X()"), view)
+    e = raises(fn("X = type('X', (), {})\nreturn X()"), view)
     assert e.error_type == "runtime_error" and "type" in e.reason
 
 
