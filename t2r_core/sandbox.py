@@ -289,6 +289,17 @@ class SandboxWorker:
                     elif phase == "step":
                         deadline = time.monotonic() + 30.0
 
+    def selftest(self, outside: str = "/tmp") -> dict[str, Any]:
+        """Ask the worker what the OS refuses it (without the audit hook): writes outside, fork, connect."""
+        with self._lock:
+            if not self.alive:
+                self.start()
+            assert self.proc is not None and self.proc.stdin is not None
+            self.proc.stdin.write((json.dumps({"op": "selftest", "outside": outside}) + "\n").encode())
+            self.proc.stdin.flush()
+            msg = self._read(time.monotonic() + 30)
+            return dict(msg.get("details", {})) if msg else {}
+
     def _timed_out(self, phase: str, call_timeout: float) -> ValidationReport:
         self.restarts += 1
         self.close()
@@ -421,7 +432,31 @@ def _json_default(o: Any) -> Any:
         return str(o)
 
 
-def _harden(memory_mb: int) -> dict[str, Any]:
+def _read_only_filesystem(libc: Any, workdir: str) -> str:
+    """In a private mount namespace, make every mount read-only except ``workdir`` (best effort)."""
+    ms_rdonly, ms_remount, ms_bind, ms_rec, ms_private = 1, 32, 4096, 16384, 1 << 18
+    if libc.unshare(0x00020000) != 0:  # CLONE_NEWNS
+        return "audit hook only"
+    if libc.mount(None, b"/", None, ms_rec | ms_private, None) != 0:
+        return "audit hook only"
+    wd = os.fsencode(os.path.realpath(workdir))
+    if libc.mount(wd, wd, None, ms_bind, None) != 0:
+        return "audit hook only"
+    failed = []
+    with open("/proc/self/mounts") as f:
+        points = [line.split()[1].replace("\\040", " ") for line in f if line.strip()]
+    for mp in points:
+        if os.fsencode(mp) == wd:
+            continue
+        if libc.mount(None, os.fsencode(mp), None, ms_remount | ms_bind | ms_rdonly, None) != 0:
+            failed.append(mp)
+    os.chdir(os.path.realpath(workdir))  # the cwd must be the new (writable) mount, not the directory below it
+    if "/" in failed:
+        return "audit hook only"
+    return "read-only except the work dir" + (f" (still writable: {', '.join(failed)})" if failed else "")
+
+
+def _harden(memory_mb: int, workdir: str) -> dict[str, Any]:
     """Best-effort OS-level confinement of the worker; returns what is in force."""
     import resource
 
@@ -445,6 +480,7 @@ def _harden(memory_mb: int) -> dict[str, Any]:
             state["network"] = "none (new network namespace)"
         else:
             state["network"] = "audit hook only"
+        state["filesystem"] = _read_only_filesystem(libc, workdir)
         if os.geteuid() == 0:
             # NPROC does not bind root: move the real uid to nobody and drop the exempting capabilities
             os.setresuid(65534, 0, 0)
@@ -621,13 +657,53 @@ def _fail(exc: Any, **extra: Any) -> dict[str, Any]:
     return {"valid": False, "error_type": exc.error_type, "message": exc.reason, "details": details}
 
 
+def _selftest(limits: _Limits, outside: str) -> dict[str, Any]:
+    """What the OS refuses the worker without the audit hook (a write outside the work dir, a process, a socket)."""
+    import socket
+
+    out: dict[str, Any] = {}
+    target = os.path.join(outside, f"t2r-selftest-{os.getpid()}")
+    try:
+        with open(target, "w") as f:
+            f.write("x")
+        os.unlink(target)
+        out["write_outside"] = "allowed"
+    except OSError as exc:
+        out["write_outside"] = f"refused: {exc.strerror}"
+    try:
+        with open("selftest-inside", "w") as f:
+            f.write("x")
+        os.unlink("selftest-inside")
+        out["write_workdir"] = "allowed"
+    except OSError as exc:
+        out["write_workdir"] = f"refused: {exc.strerror}"
+    limits.no_processes()
+    try:
+        pid = os.fork()
+        if pid == 0:  # pragma: no cover - the child
+            os._exit(0)
+        os.waitpid(pid, 0)
+        out["fork"] = "allowed"
+    except OSError as exc:
+        out["fork"] = f"refused: {exc.strerror}"
+    finally:
+        limits.processes_ok()
+    try:
+        s = socket.create_connection(("127.0.0.1", 9), timeout=1)
+        s.close()
+        out["connect"] = "allowed"
+    except OSError as exc:
+        out["connect"] = f"refused: {exc.strerror or exc}"
+    return {"valid": True, "error_type": None, "message": "selftest", "details": out}
+
+
 def _worker_main() -> None:  # pragma: no cover - runs in the child process
     proto = _Proto()
     init = json.loads(sys.stdin.readline())
     for p in init.get("sys_path", []):
         if p not in sys.path:
             sys.path.append(p)
-    state = _harden(int(init.get("memory_mb", 4096)))
+    state = _harden(int(init.get("memory_mb", 4096)), os.getcwd())
     # trusted imports first, so candidates find the allowed modules loaded
     import math  # noqa: F401
 
@@ -671,6 +747,9 @@ def _worker_main() -> None:  # pragma: no cover - runs in the child process
             break
         if op == "ping":
             proto.send(event="pong")
+            continue
+        if op == "selftest":
+            proto.send(event="result", **_selftest(limits, req.get("outside", "/tmp")))
             continue
         if op == "validate":
             try:

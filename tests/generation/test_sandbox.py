@@ -184,3 +184,19 @@ def test_secrets_are_not_in_the_worker_environment(cfg, monkeypatch):
     env = _worker_environ("/tmp/x")
     assert "OPENAI_API_KEY" not in env and env["HOME"] == "/tmp/x"
     assert os.environ["OPENAI_API_KEY"] == "sk-test"
+
+
+def test_os_level_confinement_without_the_audit_hook(toy_registry, tmp_path):
+    """Even code that got past the guard could not write outside the work dir, fork or connect."""
+    with SandboxWorker() as w:
+        w.start()
+        report = w.selftest(str(tmp_path))
+        info = w.info
+    assert report["write_workdir"] == "allowed"
+    if info.get("filesystem", "").startswith("read-only"):
+        assert report["write_outside"].startswith("refused")
+        assert not list(tmp_path.iterdir())
+    if info.get("network", "").startswith("none"):
+        assert report["connect"].startswith("refused")
+    if os.geteuid() != 0 or info.get("caps_dropped"):
+        assert report["fork"].startswith("refused")
