@@ -149,6 +149,13 @@ def test_feedback_iteration_appends_iter_2_and_keeps_iter_1(ppo_run, tmp_path):
     assert data["iterations"][1]["feedback"] == "hop faster"
     html = (dst / "report.html").read_text()
     assert "Reward diff: iteration 1 → 2" in html and "3.0 * forward" in html
+    # a feedback iteration without code: generated again, the prompt carrying code, observation and feedback
+    res3 = Pipeline(cfg).add_iteration(str(dst), feedback="lift the foot higher")
+    assert res3.iteration == 3 and res3.state == "done"
+    prompt = (dst / "iter-3" / "prompt.md").read_text()
+    assert "lift the foot higher" in prompt and "3.0 * forward" in prompt
+    assert "succeeded in" in prompt  # what was seen in iteration 2
+    assert (dst / "iter-2" / "reward.py").read_text() == code
 
 
 def test_cli_eval_reevaluates_with_video(ppo_run):
@@ -171,3 +178,42 @@ def test_cli_train_errors_exit_nonzero_with_a_message(tmp_path, mujoco_available
     p = subprocess.run([sys.executable, "-m", "t2r_core", "run", "--resume", "no-such-run"],
                        capture_output=True, text=True, env=env, timeout=120, cwd=tmp_path)
     assert p.returncode != 0 and "no run 'no-such-run'" in p.stderr
+
+
+def test_sac_resumes_from_checkpoint_with_its_replay_buffer(tmp_path, mujoco_available):
+    """The trainer alone: train 600 steps, then ask for 1200 with resume — it continues at 600."""
+    from t2r_core.evaluation import CurveLog, Evaluator, read_curve
+    from t2r_core.plugins import get_registry
+    from t2r_core.protocols import TrainContext
+    from t2r_core.wrapper import RewardWrapper, load_reward
+
+    reg = get_registry()
+    spec, ab = reg.task(TASK)
+    code = next(e.code for e in ab.examples() if e.task_id == spec.id)
+    trainer = reg.trainer("sb3-sac").factory()
+    hp = trainer.check_hyperparams(spec, {"learning_starts": 200, "buffer_size": 3000, "net_arch": [32, 32],
+                                          "batch_size": 32})
+
+    def make_env(seed=None):
+        return RewardWrapper(ab.make_env(spec, seed=seed), ab, load_reward(code))
+
+    def ctx(total: int, resume: bool) -> TrainContext:
+        ev = Evaluator(spec, ab, make_env, episodes=1, curve=CurveLog(tmp_path / "curves.csv"))
+        return TrainContext(task=spec, seed=0, total_steps=total, hyperparams=hp, run_dir=tmp_path,
+                            make_env=make_env, evaluate=ev, eval_every=300, checkpoint_dir=tmp_path / "ck",
+                            checkpoint_every=300, resume=resume, log=lambda m: None)
+
+    first = trainer.train(ctx(600, False))
+    assert first.steps == 600 and [p.steps for p in first.curve] == [0, 300, 600]
+    latest = json.loads((tmp_path / "ck" / "latest.json").read_text())
+    assert latest["steps"] == 600 and (tmp_path / "ck" / latest["replay_buffer"]).is_file()
+    second = trainer.train(ctx(1200, True))
+    assert second.extra["resumed_from"] == 600 and second.steps == 1200
+    assert first.extra["replay_buffer_size"] == 600
+    assert second.extra["replay_buffer_size"] == 1200  # the transitions before the checkpoint were restored
+    assert [p.steps for p in second.curve] == [900, 1200]  # no second evaluation at step 0
+    assert [p.steps for p in read_curve(tmp_path / "curves.csv")] == [0, 300, 600, 900, 1200]
+    policy = trainer.load_policy(tmp_path)
+    env = make_env(0)
+    obs, _ = env.reset(seed=0)
+    assert env.action_space.contains(policy(obs).astype(env.action_space.dtype))

@@ -370,7 +370,8 @@ class SB3Trainer:
             model_path=model_path,
             final_success_rate=points[-1].success_rate if points else 0.0,
             wall_time_s=time.monotonic() - t0,
-            extra={"hyperparams": _jsonable(hp), "resumed_from": start},
+            extra={"hyperparams": _jsonable(hp), "resumed_from": start,
+                   **({"replay_buffer_size": int(model.replay_buffer.size())} if self.off_policy else {})},
         )
 
     # ------------------------------------------------------------ policies
