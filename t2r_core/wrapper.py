@@ -76,7 +76,9 @@ class RewardWrapper(gym.Wrapper):
     keep the env's own reward.
     """
 
-    def __init__(self, env: gym.Env, abstraction: Any, reward: RewardFn | str | None = None) -> None:
+    def __init__(
+        self, env: gym.Env, abstraction: Any, reward: RewardFn | str | None = None, *, batched: bool | None = None
+    ) -> None:
         super().__init__(env)
         if isinstance(reward, str):
             if reward != "oracle":
@@ -86,15 +88,26 @@ class RewardWrapper(gym.Wrapper):
         self.reward_fn: RewardFn | None = reward
         self.view = abstraction.view(env) if reward is not None else None
         self.last_terms: dict[str, float] | None = None
+        # batched families (a vector of envs, torch tensors): the reward is one value per env
+        self.batched = bool(getattr(reward, "batched", False)) if batched is None else batched
 
     def step(self, action: Any):
         obs, env_reward, terminated, truncated, info = self.env.step(action)
         info = dict(info)
-        info["env_reward"] = float(env_reward)
+        info["env_reward"] = env_reward if self.batched else float(env_reward)
         if self.reward_fn is None:
             return obs, env_reward, terminated, truncated, info
         try:
             value = self.reward_fn(self.view, action)
+            if self.batched:  # the compiled reward checked shape and finiteness already
+                if isinstance(value, tuple) and len(value) == 2 and isinstance(value[1], Mapping):
+                    value, terms_b = value
+                    info["reward_terms"] = dict(terms_b)
+                else:
+                    terms_b = getattr(self.reward_fn, "last_terms", None)
+                    if terms_b:
+                        info["reward_terms"] = dict(terms_b)
+                return obs, value, terminated, truncated, info
             reward, terms = _as_reward(value)
         except RewardCodeError:
             raise

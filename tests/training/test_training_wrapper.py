@@ -150,3 +150,44 @@ def test_plain_python_callable_errors_are_classified_too(hopper):
         env.step(np.zeros(3))
     assert info.value.error_type == "attribute_hallucination"
     assert "during training" in info.value.message
+
+
+def test_batched_reward_is_a_vector_and_env_reward_is_kept():
+    """A batched family (one env object steps N sub-envs): the reward is one value per sub-env."""
+    import gymnasium as gym
+
+    from t2r_core.wrapper import RewardWrapper
+
+    class FourPoints(gym.Env):
+        """Four points on a line; the action moves each of them."""
+
+        observation_space = gym.spaces.Box(-10, 10, (4,))
+        action_space = gym.spaces.Box(-1, 1, (4,))
+
+        def reset(self, *, seed=None, options=None):
+            self.x = np.zeros(4)
+            return self.x.copy(), {}
+
+        def step(self, action):
+            self.x = self.x + action
+            return self.x.copy(), -np.abs(self.x), False, False, {}
+
+    class View:
+        def __init__(self, env):
+            self._env = env
+
+        @property
+        def positions(self):
+            return self._env.x
+
+    class Family:
+        def view(self, env):
+            return View(env)
+
+    code = "import torch\n\n\ndef compute_dense_reward(self, action):\n    return -(self.positions - 1.0) ** 2\n"
+    env = RewardWrapper(FourPoints(), Family(), _compile(code, batched=True))
+    assert env.batched
+    env.reset()
+    _, r, *_, info = env.step(np.array([1.0, 0.0, -1.0, 2.0]))
+    assert np.allclose(r, [0.0, -1.0, -4.0, -1.0])
+    assert np.allclose(info["env_reward"], [-1.0, 0.0, -1.0, -2.0])
