@@ -402,6 +402,19 @@ def shutdown_workers() -> None:
 atexit.register(shutdown_workers)
 
 
+def _forget_workers_in_child() -> None:
+    """A forked child must not talk to (or stop) its parent's workers; it starts its own when needed."""
+    for w in _workers.values():
+        w.proc = None
+        w.tmpdir = None
+        w._stderr = None
+    _workers.clear()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_workers_in_child)
+
+
 class sandbox_session:
     """Context manager that stops the shared workers when the block ends."""
 
