@@ -6,9 +6,12 @@ import gen_toyenv
 import pytest
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def toy_registry():
-    """A registry with the installed plugins plus the in-process ``toy`` family (also seen by the sandbox worker)."""
+    """A registry with the installed plugins plus the in-process ``toy`` family (also seen by the sandbox worker).
+
+    Module-scoped, and restored afterwards, so that other test areas never see the toy family.
+    """
     from t2r_core import plugins
     from t2r_core.sandbox import shutdown_workers
 
