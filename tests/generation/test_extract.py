@@ -75,3 +75,14 @@ def test_prose_without_code_is_no_code(reply):
 def test_block_without_the_function_is_returned_for_the_checks():
     code = extract_code("```python\nx = 1\n```")
     assert code.strip() == "x = 1"
+
+
+def test_unclosed_fence_of_a_truncated_reply():
+    reply = "Step 1: think.\n\n```python\nimport numpy as np\n\n" + FN
+    assert extract_code(reply) == "import numpy as np\n\n" + FN
+
+
+def test_indented_fence_inside_a_list_item():
+    body = "\n".join("   " + line for line in FN.splitlines())
+    reply = f"1. Here:\n   ```python\n{body}\n   ```\n"
+    assert extract_code(reply) == FN
