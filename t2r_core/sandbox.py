@@ -770,9 +770,14 @@ def _worker_main() -> None:  # pragma: no cover - runs in the child process
             except Exception as exc:
                 import traceback
 
-                from t2r_core.errors import T2RError
+                from t2r_core.errors import T2RError, UnknownNameError
 
-                if isinstance(exc, T2RError):
+                if isinstance(exc, UnknownNameError):
+                    msg = (
+                        f"the sandbox process does not know task {req.get('task')!r}: its plugin must be importable "
+                        "in a fresh process (an installed distribution, or an in-process plugin module on sys.path)"
+                    )
+                elif isinstance(exc, T2RError):
                     msg = exc.message
                 else:
                     msg = f"the sandbox could not probe the task: {type(exc).__name__}: {exc}"
