@@ -432,7 +432,7 @@ class Pipeline:
             run.save()
             if self.config.trainer.video:
                 try:
-                    video = self.record_video(run, n, seed=training["seeds"][0])
+                    video = self.record_video(run, n, seed=training["seeds"][0], episodes=3)
                     st["video"] = str(video.relative_to(run.path))
                 except Exception as exc:  # a missing GL must not fail a finished training
                     st["video_error"] = f"{type(exc).__name__}: {exc}"
@@ -586,7 +586,8 @@ class Pipeline:
         out: dict[str, Any] = {"success_rate": mean, "success_std": std, "episodes": episodes, "seeds": per_seed,
                                "at": time.strftime("%Y-%m-%dT%H:%M:%S")}
         if video:
-            out["video"] = str(self.record_video(run, n, seed=int(next(iter(per_seed)))).relative_to(run.path))
+            video = self.record_video(run, n, seed=int(next(iter(per_seed))), episodes=3)
+            out["video"] = str(video.relative_to(run.path))
         with self._lock(run):
             run.reload()
             run.iteration(n).setdefault("evaluations", []).append(out)
