@@ -188,31 +188,34 @@ class Pipeline:
     def execute(self, run: Run) -> RunResult:
         """Run every unfinished stage of the run's latest iteration (also what ``resume`` does)."""
         with self._lock(run):
-            run.reload()
-            it = run.iteration()
-            n = it["n"]
-            run.set_state("running")
-            try:
-                for stage, fn in (
-                    ("generate", self._generate),
-                    ("validate", self._validate),
-                    ("train", self._train),
-                    ("evaluate", self._evaluate),
-                    ("report", self._report),
-                ):
-                    if run.stage(n, stage)["state"] in ("done", "skipped"):
-                        continue
-                    self.log(f"[{run.id}] iter-{n}: {stage}")
-                    fn(run, n)
-            except KeyboardInterrupt as exc:
-                run.set_state("interrupted", error=error_record(exc))
-                raise
-            except BaseException as exc:
-                run.set_state("failed", error=error_record(exc))
-                self._try_report(run)
-                raise
-            run.set_state("done")
-            self._try_report(run)  # the report shows the final state
+            return self._execute_locked(run)
+
+    def _execute_locked(self, run: Run) -> RunResult:
+        run.reload()
+        it = run.iteration()
+        n = it["n"]
+        run.set_state("running")
+        try:
+            for stage, fn in (
+                ("generate", self._generate),
+                ("validate", self._validate),
+                ("train", self._train),
+                ("evaluate", self._evaluate),
+                ("report", self._report),
+            ):
+                if run.stage(n, stage)["state"] in ("done", "skipped"):
+                    continue
+                self.log(f"[{run.id}] iter-{n}: {stage}")
+                fn(run, n)
+        except KeyboardInterrupt as exc:
+            run.set_state("interrupted", error=error_record(exc))
+            raise
+        except BaseException as exc:
+            run.set_state("failed", error=error_record(exc))
+            self._try_report(run)
+            raise
+        run.set_state("done")
+        self._try_report(run)  # the report shows the final state
         return self.result(run)
 
     def resume(self, ref: str) -> RunResult:
@@ -231,15 +234,17 @@ class Pipeline:
         handed to :func:`t2r_core.generation.generate`.
         """
         run = self.store.open(ref)
-        prev = run.iteration()
-        source = "file" if reward_code is not None else "generate"
-        it = run.add_iteration(reward_source=source, instruction=prev["instruction"], feedback=feedback)
-        it["previous"] = prev["n"]
-        run.save()
-        if reward_code is not None:
-            atomic_write_text(run.iter_dir(it["n"]) / "reward.py", reward_code)
-            run.set_stage(it["n"], "generate", "skipped", reason="reward given")
-        return self.execute(run)
+        with self._lock(run):
+            run.reload()
+            prev = run.iteration()
+            source = "file" if reward_code is not None else "generate"
+            it = run.add_iteration(reward_source=source, instruction=prev["instruction"], feedback=feedback)
+            it["previous"] = prev["n"]
+            run.save()
+            if reward_code is not None:
+                atomic_write_text(run.iter_dir(it["n"]) / "reward.py", reward_code)
+                run.set_stage(it["n"], "generate", "skipped", reason="reward given")
+            return self._execute_locked(run)
 
     @contextmanager
     def _lock(self, run: Run):

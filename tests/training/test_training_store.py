@@ -101,3 +101,20 @@ def test_report_shows_code_diff_between_iterations(tmp_path):
     assert '<span class="add">+    return 2.0</span>' in html
     assert "&lt;b&gt;jump&lt;/b&gt;" in html  # user text is escaped
     assert "unchanged" in code_diff_html("a", "a", old_name="x", new_name="y")
+
+
+def test_a_run_in_progress_cannot_be_resumed_twice(tmp_path):
+    import fcntl
+
+    from t2r_core.config import load_config
+    from t2r_core.pipeline import Pipeline
+
+    cfg = load_config(None, environ={}, cwd=str(tmp_path), overrides={"runs_dir": str(tmp_path)})
+    run = RunStore(tmp_path).create(task_id="t/x", config=cfg.to_dict(), kind="train")
+    run.add_iteration(reward_source="file", instruction="i")
+    run.set_state("running")
+    with (run.path / ".lock").open("a+") as held:  # what the live process holds
+        fcntl.flock(held.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        with pytest.raises(RunError, match="in progress in another process"):
+            Pipeline(cfg).resume(run.id)
+    assert RunStore(tmp_path).open(run.id).state == "running"  # untouched
