@@ -18,13 +18,14 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from t2r_core.config import Config, load_config
 from t2r_core.pipeline import Pipeline, RunResult
 
-__all__ = ["Text2Reward", "RunResult"]
+__all__ = ["Text2Reward", "RunResult", "EvalResult"]
 
 # flat shortcuts -> config keys
 _SHORTCUTS = {
@@ -62,6 +63,20 @@ def _overrides(kw: Mapping[str, Any]) -> dict[str, Any]:
             else:
                 out[k] = dict(v) if isinstance(v, Mapping) else v
     return out
+
+
+@dataclass
+class EvalResult:
+    """A fresh evaluation of a run's final policies (``Text2Reward.evaluate``)."""
+
+    run_id: str
+    path: Path
+    success_rate: float
+    success_std: float
+    episodes: int
+    seeds: dict[str, dict[str, float]]  # seed -> success_rate, mean_reward_return, mean_env_return, episodes
+    video_path: Path | None = None
+    report_path: Path | None = None
 
 
 class Text2Reward:
@@ -162,9 +177,17 @@ class Text2Reward:
         """Continue a run that was interrupted (or killed), with the configuration it was started with."""
         return resume(run, runs_dir=self.config.runs_dir, log=self.log, progress=self.progress)
 
-    def evaluate(self, run: str | os.PathLike[str], *, episodes: int | None = None, video: bool = False) -> dict:
-        """Evaluate a run's final policies afresh: ``{"success_rate", "success_std", "seeds", ...}``."""
-        return self._pipeline().evaluate_run(str(run), episodes=episodes, video=video)
+    def evaluate(self, run: str | os.PathLike[str], *, episodes: int | None = None, video: bool = False) -> EvalResult:
+        """Evaluate a run's final policies afresh, by the task's success criterion."""
+        pipe = self._pipeline()
+        r = pipe.store.open(str(run))
+        out = pipe.evaluate_run(str(r.path), episodes=episodes, video=video)
+        return EvalResult(
+            run_id=r.id, path=r.path, success_rate=out["success_rate"], success_std=out["success_std"],
+            episodes=out["episodes"], seeds=out["seeds"],
+            video_path=(r.path / out["video"]) if out.get("video") else None,
+            report_path=r.path / "report.html",
+        )
 
     def result(self, run: str | os.PathLike[str]) -> RunResult:
         """The current state of a run."""

@@ -217,3 +217,12 @@ def test_sac_resumes_from_checkpoint_with_its_replay_buffer(tmp_path, mujoco_ava
     env = make_env(0)
     obs, _ = env.reset(seed=0)
     assert env.action_space.contains(policy(obs).astype(env.action_space.dtype))
+
+
+def test_api_evaluate_returns_success_rates_and_paths(ppo_run):
+    ev = t2r_api(ppo_run.path.parent).evaluate(ppo_run.id, episodes=2)
+    assert ev.run_id == ppo_run.id and ev.episodes == 2
+    assert 0.0 <= ev.success_rate <= 1.0 and set(ev.seeds) == {"0"}
+    assert ev.report_path.is_file() and ev.video_path is None
+    res = t2r_api(ppo_run.path.parent).result(ppo_run.id)
+    assert res.state == "done" and res.curves[0] == ppo_run.curves[0]
