@@ -295,8 +295,6 @@ class Pipeline:
                 raise RewardCodeError(rep.error_type or "no_code", rep.message or "no valid reward was generated")
             if not (d / "reward.py").exists():
                 atomic_write_text(d / "reward.py", res.candidate.code)
-            if res.candidate.note:
-                self.log(f"  note: {res.candidate.note}")
             st.update(origin=res.candidate.origin, note=res.candidate.note or res.note)
         # generation validated the candidate it returns; record that verdict as the validate stage
         if res.report is not None:
