@@ -50,11 +50,11 @@ def test_sac_run_with_generated_reward_checkpoints_replay_buffer(tmp_path, mujoc
     api = t2r_api(tmp_path, trainer="sb3-sac", eval_every=500, checkpoint_every=500, eval_episodes=2, video=False,
                   hyperparams={"learning_starts": 300, "buffer_size": 5000, "batch_size": 64,
                                "net_arch": [64, 64]})
-    res = api.run(TASK, steps=1200)
+    res = api.run(TASK, steps=2000)
     assert res.state == "done", res.error
     ck = res.seeds[0].dir / "checkpoints"
     latest = json.loads((ck / "latest.json").read_text())
-    assert latest["steps"] >= 1200 and (ck / latest["replay_buffer"]).is_file()
+    assert latest["steps"] >= 2000 and (ck / latest["replay_buffer"]).is_file()
     assert [p.steps for p in res.seeds[0].curve][:3] == [0, 500, 1000]
     assert json.loads((res.path / "run.json").read_text())["training"]["trainer"] == "sb3-sac"
 
