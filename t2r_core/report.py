@@ -19,6 +19,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from t2r_core.evaluation import aggregate, read_curve
 from t2r_core.runs import Run, atomic_write_text
 
 __all__ = ["write_report", "render_report", "code_diff_html"]
@@ -164,6 +165,18 @@ def _iteration_html(run: Run, it: dict[str, Any], prev: dict[str, Any] | None) -
         )
         parts.append("<h3>Seeds</h3><table><tr><th>seed</th><th>state</th><th>steps</th><th>success</th>"
                      f"<th>wall s</th></tr>{rows}</table>")
+    curves = [read_curve(p) for p in sorted(d.glob("seed-*/curves.csv"))]
+    rows_agg = aggregate([c for c in curves if c])
+    if rows_agg:
+        body = "".join(
+            f"<tr><td>{int(r['steps'])}</td><td>{_pct(r['success_rate'])}"
+            + (f" ± {_pct(r['success_rate_std'])}" if r["n"] > 1 else "")
+            + f"</td><td>{r['mean_reward_return']:.2f}</td><td>{r['mean_env_return']:.2f}</td><td>{int(r['n'])}</td></tr>"
+            for r in rows_agg
+        )
+        parts.append("<details><summary><b>Evaluation points</b> (mean over seeds)</summary><table><tr><th>steps</th>"
+                     "<th>success</th><th>return (generated reward)</th><th>return (env reward)</th><th>seeds</th>"
+                     f"</tr>{body}</table></details>")
     for e in it.get("evaluations", []):
         parts.append(f"<p>Re-evaluation at {_e(e.get('at'))}: {_pct(e.get('success_rate'))} over "
                      f"{_e(e.get('episodes'))} episodes per seed.</p>")
