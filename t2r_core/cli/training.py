@@ -239,6 +239,32 @@ def register(cli: click.Group) -> None:
             sr = "-" if row["success_rate"] is None else f"{row['success_rate']:.0%}"
             click.echo(f"{row['id']}  {row['task']}  {row['state']}  iters={row['iterations']}  success={sr}")
 
+    @runs.command("compare")
+    @click.argument("run_refs", metavar="RUN...", nargs=-1, required=True)
+    @click.option("--out", "out_path", default="compare.png", show_default=True, type=click.Path(dir_okay=False),
+                  help="where to write the PNG")
+    @click.pass_obj
+    def runs_compare(state, run_refs, out_path) -> None:
+        """Plot the success curves of several runs on one figure (e.g. a generated reward vs the oracle)."""
+        from t2r_core.evaluation import plot_success, read_curve
+        from t2r_core.runs import RunStore
+
+        cfg = state.config()
+        store = RunStore(cfg.runs_dir)
+        series = {}
+        tasks = set()
+        for ref in run_refs:
+            r = store.open(ref)
+            it = r.iteration()
+            tasks.add(r.task_id)
+            label = {"generate": f"generated ({r.data.get('llm') or 'llm'})", "file": "reward file"}.get(
+                it["reward_source"], it["reward_source"])
+            if label in series:
+                label = f"{label} [{r.id}]"
+            series[label] = [read_curve(p) for p in sorted(r.iter_dir(it["n"]).glob("seed-*/curves.csv"))]
+        out = plot_success(series, out_path, title=", ".join(sorted(tasks)))
+        click.echo(f"plot: {out}")
+
     @runs.command("show")
     @click.argument("run_ref", metavar="RUN")
     @click.pass_obj

@@ -226,3 +226,17 @@ def test_api_evaluate_returns_success_rates_and_paths(ppo_run):
     assert ev.report_path.is_file() and ev.video_path is None
     res = t2r_api(ppo_run.path.parent).result(ppo_run.id)
     assert res.state == "done" and res.curves[0] == ppo_run.curves[0]
+
+
+def test_cli_runs_list_and_compare(ppo_run, tmp_path):
+    env = dict(os.environ, T2R_RUNS_DIR=str(ppo_run.path.parent))
+    p = subprocess.run([sys.executable, "-m", "t2r_core", "runs", "list", "--json"], capture_output=True, text=True,
+                       env=env, timeout=120, cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    rows = json.loads(p.stdout)
+    assert any(r["id"] == ppo_run.id and r["state"] == "done" for r in rows)
+    out = tmp_path / "cmp.png"
+    p = subprocess.run([sys.executable, "-m", "t2r_core", "runs", "compare", ppo_run.id, "latest", "--out", str(out)],
+                       capture_output=True, text=True, env=env, timeout=120, cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert out.read_bytes()[:4] == b"\x89PNG"
