@@ -11,7 +11,11 @@ def compute_dense_reward(self, action) -> float:
     effort = -1e-3 * float(np.dot(action, action))
     if rotation < 2 * math.pi:
         # spin backward (the sum of this term over an episode is the rotation achieved);
-        # a high torso leaves room to turn
-        return spin + 0.5 * height + effort
-    # flip complete: land upright and tall
-    return 5.0 + 2.0 * math.cos(torso.pitch) + height + effort
+        # jump high: a high torso leaves room to turn and to land on the foot
+        reward = spin + 1.5 * height + effort
+        if rotation > 1.5 * math.pi:
+            # last quarter of the turn: open up and keep the torso high to land standing
+            reward += 2.0 * height
+        return reward
+    # flip complete: stop turning at upright (no over-rotation) and stand up tall on the leg
+    return 5.0 + 3.0 * min(height, 1.3) - 2.0 * abs(rotation - 2 * math.pi) + effort
