@@ -34,7 +34,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--task", default="mujoco/hopper-move-forward")
-    ap.add_argument("--steps", type=int, default=16384, help="steps per arm and repeat")
+    ap.add_argument("--steps", type=int, default=32768, help="steps per arm and repeat")
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
 

@@ -168,13 +168,20 @@ class Checkpoints:
             return None
         return rec
 
-    def save(self, model: Any, steps: int, *, replay: bool, vecnorm: Any = None) -> dict[str, Any]:
+    def save(self, model: Any, steps: int, *, replay: bool, vecnorm: Any = None,
+             saved_model: Path | None = None) -> dict[str, Any]:
+        """Save a checkpoint; ``saved_model`` is a zip of this very model already written (copied, not re-saved)."""
+        import shutil
+
         from t2r_core.runs import atomic_write_json
 
         self.dir.mkdir(parents=True, exist_ok=True)
         stem = f"step-{steps:09d}"
         rec: dict[str, Any] = {"steps": int(steps), "model": stem + ".zip", "time": time.time()}
-        model.save(self.dir / rec["model"])
+        if saved_model is not None:
+            shutil.copyfile(saved_model, self.dir / rec["model"])
+        else:
+            model.save(self.dir / rec["model"])
         if replay:
             rec["replay_buffer"] = stem + ".replay.pkl"
             model.save_replay_buffer(self.dir / rec["replay_buffer"])
@@ -321,8 +328,8 @@ class SB3Trainer:
                 obs = vecnorm.normalize_obs(obs)
             return model.predict(obs, deterministic=True)[0]
 
-        def save_checkpoint(steps: int) -> None:
-            ckpts.save(model, steps, replay=self.off_policy, vecnorm=vecnorm)
+        def save_checkpoint(steps: int, saved_model: Path | None = None) -> None:
+            ckpts.save(model, steps, replay=self.off_policy, vecnorm=vecnorm, saved_model=saved_model)
 
         points: list[Any] = []  # the EvalPoints of this call (after the checkpoint when resuming)
         evaluate = ctx.evaluate
@@ -359,7 +366,7 @@ class SB3Trainer:
             model.save(model_path)
             if vecnorm is not None:
                 vecnorm.save(str(Path(ctx.run_dir) / "vecnormalize.pkl"))
-            save_checkpoint(steps)
+            save_checkpoint(steps, saved_model=model_path)  # the final state, for a resume after a late kill
         finally:
             venv.close()
         return TrainResult(
