@@ -418,7 +418,11 @@ class Pipeline:
             # the headline figure: a fresh evaluation of each final policy on more episodes than a curve point
             episodes = final_episodes(int(training["eval_episodes"]))
             finals = []
-            for s in training["seeds"]:
+            trainer = self.registry.trainer(training["trainer"]).factory()
+            if not hasattr(trainer, "load_policy"):  # the last curve point is all there is
+                episodes = int(training["eval_episodes"])
+                finals = [c[-1].success_rate for c in curves if c]
+            for s in training["seeds"] if hasattr(trainer, "load_policy") else []:
                 res = self._rollouts(run, n, s, episodes, seed_offset=FINAL_EVAL_OFFSET)
                 finals.append(sum(res["successes"]) / len(res["successes"]))
                 self.log(f"  seed {s}: final policy succeeded in {finals[-1]:.1%} of {episodes} episodes")
@@ -433,7 +437,7 @@ class Pipeline:
             st.update(success_rate=mean, success_std=std, seeds={str(s): f for s, f in zip(training["seeds"], finals)},
                       plot=str(plot.relative_to(run.path)), final_steps=rows[-1]["steps"] if rows else 0)
             run.save()
-            if self.config.trainer.video:
+            if self.config.trainer.video and hasattr(trainer, "load_policy"):
                 try:
                     video = self.record_video(run, n, seed=training["seeds"][0], episodes=3)
                     st["video"] = str(video.relative_to(run.path))

@@ -240,3 +240,51 @@ def test_cli_runs_list_and_compare(ppo_run, tmp_path):
                        capture_output=True, text=True, env=env, timeout=120, cwd=tmp_path)
     assert p.returncode == 0, p.stderr
     assert out.read_bytes()[:4] == b"\x89PNG"
+
+
+class _RandomTrainer:
+    """A third-party trainer with only the protocol's `train` (no check_hyperparams, no load_policy)."""
+
+    name = "random-search"
+
+    def train(self, ctx):
+        from t2r_core.protocols import TrainResult
+
+        env = ctx.make_env(ctx.seed)
+        env.action_space.seed(ctx.seed)
+        env.reset(seed=ctx.seed)
+        points = [ctx.evaluate(lambda obs: env.action_space.sample(), 0)]
+        for t in range(1, ctx.total_steps + 1):
+            _, _, term, trunc, info = env.step(env.action_space.sample())
+            assert "env_reward" in info
+            if term or trunc:
+                env.reset()
+            if t % ctx.eval_every == 0:
+                points.append(ctx.evaluate(lambda obs: env.action_space.sample(), t))
+        return TrainResult(trainer=self.name, seed=ctx.seed, steps=ctx.total_steps, curve=points)
+
+
+class _RandomPlugin:
+    from t2r_core import hookimpl
+
+    @staticmethod
+    @hookimpl
+    def register_trainers(register):
+        register("random-search", _RandomTrainer, description="random actions (test plugin)")
+
+
+def test_a_trainer_plugin_with_only_train_runs_through_the_pipeline(tmp_path, mujoco_available):
+    from t2r_core.config import load_config
+    from t2r_core.pipeline import Pipeline
+    from t2r_core.plugins import Registry
+
+    reg = Registry(extra_plugins=[("random_plugin", _RandomPlugin)])
+    cfg = load_config(None, environ={}, cwd=str(tmp_path),
+                      overrides={"runs_dir": str(tmp_path), "trainer": {"name": "random-search", "total_steps": 400,
+                                                                         "eval_every": 200, "eval_episodes": 2}})
+    pipe = Pipeline(cfg, registry=reg)
+    res = pipe.execute(pipe.create_run(TASK, reward="expert"))
+    assert res.state == "done"
+    assert [p.steps for p in res.seeds[0].curve] == [0, 200, 400]
+    assert res.success_rate == res.seeds[0].curve[-1].success_rate  # no load_policy: the last curve point
+    assert res.video_path is None and res.report_path.is_file()
