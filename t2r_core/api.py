@@ -173,6 +173,74 @@ class Text2Reward:
         pipe = Pipeline(cfg, log=self.log, progress=self.progress)
         return pipe.add_iteration(str(r.path), feedback=feedback, reward_code=reward_code)
 
+    def _run_pipeline(self, run: str | os.PathLike[str], **overrides: Any) -> tuple[Pipeline, Any]:
+        """A pipeline with the configuration a stored run was started with (plus ``overrides``)."""
+        from t2r_core.runs import RunStore
+
+        r = RunStore(self.config.runs_dir).open(str(run))
+        data = r.data["config"]
+        ov = _overrides(overrides)
+        cfg = _validated(_merge(data, ov) if ov else data)
+        cfg.runs_dir = str(r.path.parent)
+        return Pipeline(cfg, log=self.log, progress=self.progress), r
+
+    def feedback(self, run: str | os.PathLike[str], *, text: str, description: str | None = None,
+                 candidates: int = 1, **overrides: Any) -> RunResult:
+        """Human feedback (paper, stage 3): the next iteration from ``text`` and what was seen (``description``).
+
+        The previous reward, ``description`` (plus the measured outcome) and
+        ``text`` form the feedback prompt; the new reward is repaired, trained,
+        evaluated and reported with a diff. ``overrides`` (e.g. ``llm=...``)
+        change the run's configuration for this iteration.
+        """
+        from t2r_core.feedback import human_feedback
+
+        pipe, r = self._run_pipeline(run, **overrides)
+        return human_feedback(pipe, str(r.path), text, description=description, candidates=candidates)
+
+    def refine(
+        self,
+        run_or_task: str | os.PathLike[str],
+        *,
+        iterations: int,
+        auto: bool = True,
+        candidates: int = 1,
+        ask: Callable[[RunResult], Any] | None = None,
+        instruction: str | None = None,
+        **overrides: Any,
+    ) -> RunResult:
+        """Add ``iterations`` refinement iterations to a run (or to a new run of a task).
+
+        Given a task id, the run is created and its first iteration run first
+        (with ``candidates`` rewards). Each further iteration reflects
+        automatically on the last (``auto``: success curve, per-term
+        statistics, constant terms) or, with ``ask(result) -> Asked | None``,
+        takes a person's feedback; an empty answer stops. Returns the last
+        iteration's result.
+        """
+        from t2r_core.errors import RunError
+        from t2r_core.feedback import refine
+        from t2r_core.generation import make_backend
+        from t2r_core.runs import RunStore
+
+        try:
+            RunStore(self.config.runs_dir).open(str(run_or_task))
+            is_run = True
+        except RunError:
+            is_run = False
+        if is_run:
+            pipe, r = self._run_pipeline(run_or_task, **overrides)
+        else:
+            pipe = self._pipeline(**overrides)
+            r = pipe.create_run(str(run_or_task), reward="generate", instruction=instruction)
+            if candidates > 1:
+                r.iteration()["candidates"] = candidates
+                r.save()
+        pipe.backend = make_backend(pipe.config)  # one LLM session across the iterations
+        if not is_run:
+            pipe.execute(r)
+        return refine(pipe, str(r.path), iterations=iterations, auto=auto, candidates=candidates, ask=ask)
+
     def resume(self, run: str | os.PathLike[str]) -> RunResult:
         """Continue a run that was interrupted (or killed), with the configuration it was started with."""
         return resume(run, runs_dir=self.config.runs_dir, log=self.log, progress=self.progress)

@@ -138,6 +138,7 @@ class Pipeline:
         self.log = log or (lambda msg: None)
         self.progress = progress
         self._descriptions: dict[str, str] = {}
+        self.backend: Any = None  # an LLM backend kept across iterations (None: a fresh one per generation)
 
     # ------------------------------------------------------------------ runs
     def task(self, task_id: str) -> tuple[TaskSpec, EnvAbstraction]:
@@ -226,12 +227,17 @@ class Pipeline:
             return self.result(run)
         return self.execute(run)
 
-    def add_iteration(self, ref: str, *, feedback: str | None = None, reward_code: str | None = None) -> RunResult:
+    def add_iteration(self, ref: str, *, feedback: str | None = None, reward_code: str | None = None,
+                      observation: str | None = None, description: str | None = None, candidates: int = 1,
+                      automatic: bool = False) -> RunResult:
         """Append ``iter-(N+1)`` to a run and run it (the hook for feedback iterations).
 
         With ``reward_code`` the new iteration trains that code; otherwise it is
         generated again, with ``feedback`` and the previous iteration's reward
-        handed to :func:`t2r_core.generation.generate`.
+        handed to :func:`t2r_core.generation.generate`. ``observation`` is the
+        prompt's "what we saw" (default: the measured outcome), ``description``
+        the user's own words (recorded), ``candidates`` > 1 generates and
+        trains that many rewards and keeps the best (:mod:`t2r_core.feedback`).
         """
         run = self.store.open(ref)
         with self._lock(run):
@@ -240,6 +246,11 @@ class Pipeline:
             source = "file" if reward_code is not None else "generate"
             it = run.add_iteration(reward_source=source, instruction=prev["instruction"], feedback=feedback)
             it["previous"] = prev["n"]
+            for key, value in (("observation", observation), ("description", description),
+                               ("candidates", candidates if candidates > 1 and reward_code is None else None),
+                               ("automatic", automatic or None)):
+                if value:
+                    it[key] = value
             run.save()
             if reward_code is not None:
                 atomic_write_text(run.iter_dir(it["n"]) / "reward.py", reward_code)
@@ -268,6 +279,10 @@ class Pipeline:
     def _generate(self, run: Run, n: int) -> None:
         from t2r_core.generation import generate
 
+        if int(run.iteration(n).get("candidates") or 1) > 1:  # K rewards, each trained; the best is kept
+            from t2r_core.feedback import run_candidates
+
+            return run_candidates(self, run, n)
         spec, _ = self.task(run.task_id)
         it = run.iteration(n)
         d = run.iter_dir(n)
@@ -286,6 +301,8 @@ class Pipeline:
                                       "log": self.log}
             if feedback is not None:
                 kwargs["feedback"] = feedback
+            if getattr(self, "backend", None) is not None:  # one backend across iterations (t2r_core.feedback)
+                kwargs["backend"] = self.backend
             res = generate(spec, **kwargs)
             st.update(rounds=len(res.rounds), backend=str(res.backend), note=res.note)
             if res.report is not None and not (d / "validation.json").exists():
@@ -345,10 +362,14 @@ class Pipeline:
         else:
             truncate_curve(sd / "curves.csv", ckpt_steps)
         make_env = self.env_factory(run, n)
+        from t2r_core.feedback import TermRecorder  # per-term reward statistics per evaluation (terms.json)
+
+        terms = TermRecorder(sd / "terms.json", keep_until=ckpt_steps if resume else None)
+        eval_env = self.env_factory(run, n, capture_terms=True)
         evaluator = Evaluator(
             spec,
             abstraction,
-            lambda: make_env(None),
+            lambda: terms.wrap(eval_env(None)),
             episodes=int(training["eval_episodes"]),
             seed=seed,
             curve=CurveLog(sd / "curves.csv", tensorboard_dir=sd / "tb" / "eval"),
@@ -359,7 +380,9 @@ class Pipeline:
         render_env: list[Any] = []  # made on the first checkpoint video
 
         def evaluate(policy: Callable[[Any], Any], steps: int) -> EvalPoint:
+            terms.start()
             point = evaluator(policy, steps)
+            terms.record(int(steps))
             run.set_seed(n, seed, steps=int(steps), success_rate=point.success_rate)
             if video_every and steps > 0 and (steps // video_every > evaluate.last_video // video_every):
                 evaluate.last_video = steps
@@ -488,8 +511,8 @@ class Pipeline:
         return ValidationReport(True, None, "compiled and ran on sampled steps",
                                 {"reward_min": min(rewards), "reward_max": max(rewards), "probe": "in-process"})
 
-    def reward_fn(self, run: Run, n: int) -> Any:
-        """A freshly compiled reward of iteration ``n`` (None for the oracle)."""
+    def reward_fn(self, run: Run, n: int, *, capture_terms: bool = False) -> Any:
+        """A freshly compiled reward of iteration ``n`` (None for the oracle); ``capture_terms``: see rewardfn."""
         it = run.iteration(n)
         if it["reward_source"] == "oracle":
             return None
@@ -500,9 +523,10 @@ class Pipeline:
         if spec.id not in self._descriptions:
             self._descriptions[spec.id] = abstraction.describe(spec)
         return load_reward(code, batched=spec.batched, call_timeout=self.config.validation.call_timeout,
-                           abstraction=self._descriptions[spec.id])
+                           abstraction=self._descriptions[spec.id], capture_terms=capture_terms)
 
-    def env_factory(self, run: Run, n: int, *, render_mode: str | None = None) -> Callable[..., Any]:
+    def env_factory(self, run: Run, n: int, *, render_mode: str | None = None,
+                    capture_terms: bool = False) -> Callable[..., Any]:
         """``make_env(seed)``: the task's env wrapped with iteration ``n``'s reward (one view per env)."""
         from t2r_core.wrapper import RewardWrapper
 
@@ -510,7 +534,7 @@ class Pipeline:
 
         def make_env(seed: int | None = None) -> Any:
             env = abstraction.make_env(spec, seed=seed, render_mode=render_mode)
-            return RewardWrapper(env, abstraction, self.reward_fn(run, n))
+            return RewardWrapper(env, abstraction, self.reward_fn(run, n, capture_terms=capture_terms))
 
         return make_env
 

@@ -604,6 +604,66 @@ def _all_finite(value: Any) -> bool:
     return bool(np.isfinite(np.asarray(value, dtype=float)).all())
 
 
+# ----------------------------------------------------------------------------- term capture (opt-in)
+# Names reward code cannot write (the static checks refuse dunder names): the rewrite is invisible to it.
+_CAPTURE_FN = "__t2r_capture__"
+_LOCALS_FN = "__t2r_locals__"
+_SKIP_LOCALS = frozenset({"self", "action"})
+
+
+def _capture(value: Any, local_vars: dict[str, Any]) -> Any:
+    """``return value`` of captured reward code: ``(value, {scalar locals})`` unless it returns terms itself."""
+    if isinstance(value, tuple) and len(value) == 2 and isinstance(value[1], Mapping):
+        return value
+    terms: dict[str, float] = {}
+    for k, v in local_vars.items():
+        if k in _SKIP_LOCALS or k.startswith("_") or isinstance(v, bool):
+            continue
+        if isinstance(v, int | float):
+            terms[k] = float(v)
+        elif getattr(v, "shape", None) == () or getattr(v, "size", 0) == 1 and hasattr(v, "dtype"):
+            try:
+                f = float(v)
+            except (TypeError, ValueError):
+                continue
+            terms[k] = f
+    terms = {k: t for k, t in terms.items() if t - t == 0.0}  # finite only
+    return value, terms
+
+
+def _rewrite_returns(tree: Any) -> None:
+    """``return X`` -> ``return __t2r_capture__(X, __t2r_locals__())`` in ``compute_dense_reward`` (not in nested defs)."""
+    import ast
+
+    fn = next((n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == checks.REWARD_FN), None)
+    if fn is None:
+        return
+
+    class _Returns(ast.NodeTransformer):
+        def visit_FunctionDef(self, node: Any) -> Any:  # nested functions keep their returns
+            return node if node is not fn else self.generic_visit(node)
+
+        visit_AsyncFunctionDef = visit_FunctionDef
+
+        def visit_Lambda(self, node: Any) -> Any:
+            return node
+
+        def visit_ClassDef(self, node: Any) -> Any:
+            return node
+
+        def visit_Return(self, node: Any) -> Any:
+            value = node.value if node.value is not None else ast.Constant(None)
+            call = ast.Call(
+                func=ast.Name(_CAPTURE_FN, ast.Load()),
+                args=[value, ast.Call(func=ast.Name(_LOCALS_FN, ast.Load()), args=[], keywords=[])],
+                keywords=[],
+            )
+            return ast.copy_location(ast.Return(value=call), node)
+
+    _Returns().visit(fn)
+    ast.fix_missing_locations(tree)
+
+
 def _rebuild(code: str, batched: bool, call_timeout: float | None, abstraction: Any) -> RewardFunction:
     return compile_reward(code, batched=batched, call_timeout=call_timeout, abstraction=abstraction)
 
@@ -734,6 +794,7 @@ def compile_reward(
     batched: bool = False,
     call_timeout: float | None = 1.0,
     abstraction: Any = None,
+    capture_terms: bool = False,
 ) -> RewardFunction:
     """Check and compile reward source into a :class:`RewardFunction`.
 
@@ -741,11 +802,19 @@ def compile_reward(
     static check resolve ``self.`` chains and the run-time classification of
     attribute errors name the valid attributes. Raises
     :class:`~t2r_core.errors.RewardCodeError`.
+
+    ``capture_terms=True`` (for statistics, not for training's hot path): after
+    the static checks, every ``return`` of ``compute_dense_reward`` is rewritten
+    to also hand back the function's scalar-valued local variables, so that
+    ``last_terms`` holds named terms for plain-float rewards too (a returned
+    ``(float, dict)`` keeps its own dict). The reward code cannot see the change.
     """
     checked = checks.check_code(code, batched=batched)
     abst = _parse_abstraction(abstraction)
     if abst is not None:
         checks.check_attributes(checked, abst)
+    if capture_terms and not batched:
+        _rewrite_returns(checked.tree)
     # import the allowed modules the code names now, unguarded, so that the guarded run finds them loaded
     for mod in checked.imports:
         try:
@@ -757,6 +826,9 @@ def compile_reward(
     except (SyntaxError, ValueError) as exc:
         raise RewardCodeError("syntax_or_shape", f"the code does not compile: {exc}") from None
     namespace: dict[str, Any] = {"__builtins__": _safe_builtins(batched), "__name__": "t2r_reward"}
+    if capture_terms and not batched:
+        namespace[_CAPTURE_FN] = _capture
+        namespace[_LOCALS_FN] = locals  # the builtin: called from the reward's frame, it reads that frame
     _install_hook()
     tid = _get_ident()
     timed = call_timeout is not None and call_timeout > 0 and tid == _MAIN_IDENT and _install_timer()

@@ -129,7 +129,8 @@ class RewardWrapper(gym.Wrapper):
 
 
 def load_reward(
-    code: str, *, batched: bool = False, call_timeout: float | None = None, abstraction: Any = None
+    code: str, *, batched: bool = False, call_timeout: float | None = None, abstraction: Any = None,
+    capture_terms: bool = False,
 ) -> RewardFn:
     """Compile reward source with the core's sandboxed compiler (``t2r_core.rewardfn``).
 
@@ -139,6 +140,8 @@ def load_reward(
     from t2r_core.rewardfn import compile_reward
 
     kwargs: dict[str, Any] = {"batched": batched, "abstraction": abstraction}
+    if capture_terms:  # the reward's scalar locals as named terms (t2r_core.rewardfn.compile_reward)
+        kwargs["capture_terms"] = True
     if call_timeout is not None:
         kwargs["call_timeout"] = call_timeout
     return compile_reward(code, **kwargs)

@@ -24,6 +24,7 @@ AREAS = [
     "t2r_core.cli.library",
     "t2r_core.cli.training",
     "t2r_core.cli.generation",
+    "t2r_core.cli.feedback",
 ]
 
 

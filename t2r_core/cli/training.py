@@ -12,6 +12,7 @@ from typing import Any
 import click
 
 from t2r_core.cli import json_option
+from t2r_core.cli.feedback import refine_options, run_refined, wants_refinement
 
 
 def _parse_hp(items: tuple[str, ...]) -> dict[str, Any]:
@@ -158,10 +159,11 @@ def register(cli: click.Group) -> None:
                   help="also write the LLM calls to a session file the replay backend plays back (llm.record)")
     @click.option("--resume", "resume_ref", default=None, metavar="RUN", help="continue an interrupted run")
     @_training_options
+    @refine_options
     @json_option
     @click.pass_obj
     def run_cmd(state, task, instruction, llm, resume_ref, trainer, steps, seeds, eval_every, eval_episodes, hp,
-                video, video_every, progress, as_json, record=None) -> None:
+                video, video_every, progress, as_json, record=None, **refine) -> None:
         """generate -> validate -> train -> evaluate -> report for TASK."""
         from t2r_core.pipeline import Pipeline
 
@@ -182,6 +184,9 @@ def register(cli: click.Group) -> None:
             cfg.llm.record = record
         pipe = Pipeline(cfg, log=log, progress=_progress(progress))
         run = pipe.create_run(task, reward="generate", instruction=instruction)
+        if wants_refinement(refine):  # --interactive, --auto-feedback N, --candidates K (t2r_core.cli.feedback)
+            _finish(run_refined(pipe, run, as_json=as_json, **refine), as_json)
+            return
         _finish(_execute(pipe, run, as_json), as_json)
 
     @cli.command("eval")
