@@ -132,14 +132,23 @@ class TermRecorder:
         self._acc = {}
         self.transitions = 0
 
-    def add(self, terms: Mapping[str, float]) -> None:
+    def add(self, terms: Mapping[str, Any]) -> None:
         self.transitions += 1
         acc = self._acc
         for k, v in terms.items():
+            try:
+                x = float(v)
+            except (TypeError, ValueError):  # a batched family's per-env vector: its mean
+                try:
+                    x = float(v.mean())
+                except Exception:
+                    continue
+            if x - x != 0.0:
+                continue
             a = acc.get(k)
             if a is None:
                 a = acc[k] = _Acc()
-            a.add(float(v))
+            a.add(x)
 
     def record(self, steps: int) -> dict[str, Any] | None:
         """Append the row of the evaluation at ``steps`` (nothing if the reward gave no terms)."""
@@ -632,3 +641,49 @@ def iteration_lines(res: Any) -> list[str]:
     if res.reward_path is not None:
         lines.append(f"reward: {res.reward_path}")
     return lines
+
+
+# ----------------------------------------------------------------------------- report
+def refinement_html(run: Run, it: Mapping[str, Any]) -> str:
+    """The report's refinement parts of one iteration: what was seen, candidates, per-term statistics."""
+    import html
+
+    def e(x: Any) -> str:
+        return html.escape("" if x is None else str(x))
+
+    n = it["n"]
+    parts: list[str] = []
+    if it.get("description"):
+        parts.append(f"<p><b>What was seen:</b> {e(it['description'])}</p>")
+    if it.get("automatic") and it.get("observation"):
+        parts.append("<details><summary><b>Automatic feedback</b>: what the LLM was told about the previous "
+                     f"iteration</summary><pre class='light'>{e(it['observation'])}</pre></details>")
+    cands = it.get("candidate_results") or []
+    if cands:
+        rows = []
+        for r in cands:
+            chosen = " ✔ kept" if it.get("chosen") == r.get("j") else ""
+            sr = "n/a" if r.get("success_rate") is None else f"{float(r['success_rate']):.1%}"
+            env = "" if r.get("env_return") is None else f"{float(r['env_return']):.1f}"
+            note = r.get("message") if r.get("state") == "invalid" else ""
+            if r.get("state") == "failed":
+                note = (r.get("error") or {}).get("message", "")
+            if r.get("state") == "duplicate":
+                note = f"same code as candidate {r.get('duplicate_of')}"
+            rows.append(f"<tr><td><a href='{e(r.get('dir'))}/reward.py'>{e(r.get('j'))}</a>{chosen}</td>"
+                        f"<td>{e(r.get('state'))}</td><td>{sr}</td><td>{env}</td><td>{e(note)}</td></tr>")
+        parts.append(f"<h3>Candidates ({len(cands)})</h3><p>Each candidate was trained with the full budget; the "
+                     "best by task success (ties: environment return) is this iteration's reward.</p>"
+                     "<table><tr><th>candidate</th><th>state</th><th>success</th><th>env return</th><th>note</th>"
+                     f"</tr>{''.join(rows)}</table>")
+    terms = term_summary(run, n)
+    if terms:
+        rows = "".join(
+            f"<tr><td>{e(k)}</td><td>{_fmt(t['max'])}</td><td>{_fmt(t['mean'])}</td><td>{_fmt(t['min'])}</td>"
+            f"<td>{'yes' if t['constant'] else ''}</td><td>{e(', '.join(_fmt(m) for m in t['means'][-8:]))}</td></tr>"
+            for k, t in terms.items()
+        )
+        parts.append("<details><summary><b>Reward terms</b> (per evaluation checkpoint, mean over seeds)</summary>"
+                     "<table><tr><th>term</th><th>max</th><th>mean</th><th>min</th><th>constant</th>"
+                     f"<th>means at the last checkpoints</th></tr>{rows}</table></details>")
+    return "\n".join(parts)

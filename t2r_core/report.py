@@ -181,6 +181,10 @@ def _iteration_html(run: Run, it: dict[str, Any], prev: dict[str, Any] | None) -
         parts.append(f"<p>Re-evaluation at {_e(e.get('at'))}: {_pct(e.get('success_rate'))} over "
                      f"{_e(e.get('episodes'))} episodes per seed.</p>")
 
+    from t2r_core.feedback import refinement_html  # what was seen, candidates, per-term statistics
+
+    parts.append(refinement_html(run, it))
+
     # reward, validation, prompt
     code = _read(d / "reward.py")
     if code is not None:

@@ -608,16 +608,20 @@ def _all_finite(value: Any) -> bool:
 # Names reward code cannot write (the static checks refuse dunder names): the rewrite is invisible to it.
 _CAPTURE_FN = "__t2r_capture__"
 _LOCALS_FN = "__t2r_locals__"
+_WEIGHTS_NAME = "__t2r_weights__"
 _SKIP_LOCALS = frozenset({"self", "action"})
 
 
-def _capture(value: Any, local_vars: dict[str, Any]) -> Any:
-    """``return value`` of captured reward code: ``(value, {scalar locals})`` unless it returns terms itself."""
+def _capture(value: Any, local_vars: dict[str, Any], skip: frozenset[str] = frozenset()) -> Any:
+    """``return value`` of captured reward code: ``(value, {scalar locals})`` unless it returns terms itself.
+
+    ``skip``: locals the code only ever assigns a literal (weights such as ``w_dist = 0.5``): not terms.
+    """
     if isinstance(value, tuple) and len(value) == 2 and isinstance(value[1], Mapping):
         return value
     terms: dict[str, float] = {}
     for k, v in local_vars.items():
-        if k in _SKIP_LOCALS or k.startswith("_") or isinstance(v, bool):
+        if k in _SKIP_LOCALS or k in skip or k.startswith("_") or isinstance(v, bool):
             continue
         if isinstance(v, int | float):
             terms[k] = float(v)
@@ -639,6 +643,29 @@ def _rewrite_returns(tree: Any) -> None:
     if fn is None:
         return
 
+    def literal(node: Any) -> bool:
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub | ast.UAdd):
+            node = node.operand
+        return isinstance(node, ast.Constant) and isinstance(node.value, int | float)
+
+    # names whose every assignment is a numeric literal are weights, not terms
+    assigned: dict[str, bool] = {}
+    loop_vars: set[str] = set()  # loop indices are not terms either
+    for node in ast.walk(fn):
+        if isinstance(node, ast.For):
+            loop_vars.update(t.id for t in ast.walk(node.target) if isinstance(t, ast.Name))
+        if isinstance(node, ast.Assign):
+            for t in node.targets:
+                if isinstance(t, ast.Name):
+                    assigned[t.id] = assigned.get(t.id, True) and literal(node.value)
+        elif isinstance(node, ast.AnnAssign | ast.AugAssign) and isinstance(node.target, ast.Name):
+            ok = isinstance(node, ast.AnnAssign) and node.value is not None and literal(node.value)
+            assigned[node.target.id] = assigned.get(node.target.id, True) and ok
+        elif isinstance(node, ast.Name) and isinstance(node.ctx, ast.Store):
+            assigned.setdefault(node.id, False)  # for targets, with targets, walrus, tuple unpacking
+    weights = tuple(sorted({k for k, v in assigned.items() if v} | loop_vars))
+    skip = ast.Call(func=ast.Name("frozenset", ast.Load()), args=[ast.Constant(weights)], keywords=[])
+
     class _Returns(ast.NodeTransformer):
         def visit_FunctionDef(self, node: Any) -> Any:  # nested functions keep their returns
             return node if node is not fn else self.generic_visit(node)
@@ -655,12 +682,15 @@ def _rewrite_returns(tree: Any) -> None:
             value = node.value if node.value is not None else ast.Constant(None)
             call = ast.Call(
                 func=ast.Name(_CAPTURE_FN, ast.Load()),
-                args=[value, ast.Call(func=ast.Name(_LOCALS_FN, ast.Load()), args=[], keywords=[])],
+                args=[value, ast.Call(func=ast.Name(_LOCALS_FN, ast.Load()), args=[], keywords=[]),
+                      ast.Name(_WEIGHTS_NAME, ast.Load())],
                 keywords=[],
             )
             return ast.copy_location(ast.Return(value=call), node)
 
     _Returns().visit(fn)
+    # the weights' names, bound once at module level (a dunder name: reward code cannot reach it)
+    tree.body.append(ast.Assign(targets=[ast.Name(_WEIGHTS_NAME, ast.Store())], value=skip))
     ast.fix_missing_locations(tree)
 
 
