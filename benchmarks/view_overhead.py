@@ -7,7 +7,9 @@ Prints steps/s of
 - ``view+reward``: the adapter's env inside the core's RewardWrapper, the shipped
   expert reward of mujoco/hopper-move-forward compiled by
   ``t2r_core.rewardfn.compile_reward`` (sandbox guard on) and read through the view,
-- ``view+plain``: the same, the reward exec'd without the guard (the view's own cost),
+- ``view+plain``: the same, the reward exec'd without the guard,
+- ``raw+plain``: the same reward hand-written against ``data.qpos``/``data.qvel``
+  (no view): ``view+plain / raw+plain`` is the view's own cost,
 
 and the ratio view+reward / native (target >= 0.95). Variants are run
 interleaved, several rounds, best round kept, timed in process CPU time, so
@@ -65,6 +67,21 @@ def main() -> None:
     exec(compile(code, "<expert>", "exec"), ns)
     plain = ns["compute_dense_reward"]
 
+    def raw_reward(env):
+        """The same expert reward read straight from MuJoCo's arrays, no view (the floor for any view)."""
+        data = env.unwrapped.data
+        qpos, qvel = data.qpos, data.qvel
+        from t2r_mujoco.views import hopper_healthy_test
+
+        healthy = hopper_healthy_test(env)
+
+        def fn(_view, action):
+            pitch = (qpos[2] + np.pi) % (2 * np.pi) - np.pi
+            alive = 1.0 if healthy() else 0.0
+            return 2.0 * qvel[0] + alive - 0.5 * pitch**2 - 1e-3 * float(np.dot(action, action))
+
+        return fn
+
     actions = np.random.default_rng(0).uniform(-1, 1, (args.steps, 3))
     envs = {
         "native": gym.make(task.env_id, max_episode_steps=task.max_episode_steps),
@@ -72,6 +89,8 @@ def main() -> None:
         "view+reward": RewardWrapper(ab.make_env(task), ab, reward),
         "view+plain": RewardWrapper(ab.make_env(task), ab, plain),
     }
+    raw_env = ab.make_env(task)
+    envs["raw+plain"] = RewardWrapper(raw_env, ab, raw_reward(raw_env))
     best = {k: 0.0 for k in envs}
     for _ in range(args.rounds):
         for name, env in envs.items():
@@ -97,6 +116,7 @@ def main() -> None:
     print(f"ratio view+reward / native: {best['view+reward'] / best['native']:.3f}  (target >= 0.95)")
     print(f"ratio view+plain / native:  {best['view+plain'] / best['native']:.3f}  (the same reward, no sandbox guard)")
     print(f"ratio adapter / native:     {best['adapter'] / best['native']:.3f}  (success tracker only, no reward)")
+    print(f"ratio view+plain / raw+plain: {best['view+plain'] / best['raw+plain']:.3f}  (the view vs reading the arrays)")
 
 
 if __name__ == "__main__":
