@@ -414,12 +414,18 @@ def run_candidates(pipe: Any, run: Run, n: int) -> None:
     one continues where it stopped. Fills in the iteration's generate,
     validate, train and evaluate stages from the winner.
     """
+    k = int(run.iteration(n).get("candidates") or 1)
+    # the generate stage is done only when a winner is chosen: a resume re-enters here and continues
+    with run.stage_running(n, "generate", llm=pipe.config.llm.model, candidates=k):
+        _run_candidates(pipe, run, n, k)
+
+
+def _run_candidates(pipe: Any, run: Run, n: int, k: int) -> None:
     from t2r_core.errors import RunError
     from t2r_core.generation import generate, make_backend
     from t2r_core.pipeline import Pipeline, _report_fields
 
     it = run.iteration(n)
-    k = int(it.get("candidates") or 1)
     spec, _ = pipe.task(run.task_id)
     feedback = _feedback_for(run, n)
     records: list[dict[str, Any]] = list(it.get("candidate_results") or [])
@@ -429,49 +435,49 @@ def run_candidates(pipe: Any, run: Run, n: int) -> None:
         it["candidate_results"] = [by_j[j] for j in sorted(by_j)]
         run.save()
 
-    # 1. generation (+ validation) of every candidate
     backend = getattr(pipe, "backend", None)
-    with run.stage_running(n, "generate", llm=pipe.config.llm.model, candidates=k) as st:
-        codes: dict[int, str] = {}
-        for j in range(1, k + 1):
-            c = _candidate(run, n, j)
-            rec = by_j.setdefault(j, {"j": j, "dir": f"iter-{n}/cand-{j}", "state": "pending"})
-            if (c.path / "reward.py").exists() and rec.get("valid") is not None:
-                if rec.get("valid"):
-                    codes[j] = (c.path / "reward.py").read_text()
-                continue
-            if backend is None:
-                backend = make_backend(pipe.config)
-                pipe.backend = backend  # later candidates and iterations continue the same session
-            pipe.log(f"[{run.id}] iter-{n}: candidate {j} of {k}: generate")
-            kwargs: dict[str, Any] = {"config": pipe.config, "instruction": it["instruction"], "out_dir": c.path,
-                                      "log": pipe.log, "backend": backend}
-            if feedback is not None:
-                kwargs["feedback"] = feedback
-            try:
-                res = generate(spec, **kwargs)
-            except Exception as exc:  # one candidate's LLM failure is recorded; the others go on
-                rec.update(state="failed", valid=False, error=error_record(exc))
-                c.set_stage(1, "generate", "failed", error=error_record(exc))
-                save_records()
-                continue
-            c.set_stage(1, "generate", "done", rounds=len(res.rounds), backend=str(res.backend), note=res.note)
-            valid = res.candidate is not None and res.report.valid
-            rec.update(valid=valid, rounds=len(res.rounds), error_type=res.report.error_type,
-                       message=res.report.message)
-            c.set_stage(1, "validate", "done" if valid else "failed", **_report_fields(res.report))
-            if valid:
-                code = res.candidate.code
-                dup = next((i for i, other in codes.items() if other.strip() == code.strip()), None)
-                if dup is not None:
-                    rec.update(state="duplicate", duplicate_of=dup)
-                    pipe.log(f"  candidate {j} is the same code as candidate {dup}: not trained again")
-                else:
-                    codes[j] = code
-            else:
-                rec["state"] = "invalid"
+    # 1. generation (+ validation) of every candidate
+    codes: dict[int, str] = {}
+    for j in range(1, k + 1):
+        c = _candidate(run, n, j)
+        rec = by_j.setdefault(j, {"j": j, "dir": f"iter-{n}/cand-{j}", "state": "pending"})
+        if (c.path / "reward.py").exists() and rec.get("valid") is not None:  # generated before a resume
+            if rec.get("valid") and rec.get("state") != "duplicate":
+                codes[j] = (c.path / "reward.py").read_text()
+            continue
+        if backend is None:
+            backend = make_backend(pipe.config)
+            pipe.backend = backend  # later candidates and iterations continue the same session
+        pipe.log(f"[{run.id}] iter-{n}: candidate {j} of {k}: generate")
+        kwargs: dict[str, Any] = {"config": pipe.config, "instruction": it["instruction"], "out_dir": c.path,
+                                  "log": pipe.log, "backend": backend}
+        if feedback is not None:
+            kwargs["feedback"] = feedback
+        try:
+            res = generate(spec, **kwargs)
+        except Exception as exc:  # one candidate's LLM failure is recorded; the others go on
+            rec.update(state="failed", valid=False, error=error_record(exc))
+            c.set_stage(1, "generate", "failed", error=error_record(exc))
             save_records()
-        st.update(valid=sum(1 for r in by_j.values() if r.get("valid")))
+            continue
+        c.set_stage(1, "generate", "done", rounds=len(res.rounds), backend=str(res.backend), note=res.note)
+        valid = res.candidate is not None and res.report.valid
+        rec.update(valid=valid, rounds=len(res.rounds), error_type=res.report.error_type,
+                   message=res.report.message)
+        c.set_stage(1, "validate", "done" if valid else "failed", **_report_fields(res.report))
+        if valid:
+            code = res.candidate.code
+            dup = next((i for i, other in codes.items() if other.strip() == code.strip()), None)
+            if dup is not None:
+                rec.update(state="duplicate", duplicate_of=dup)
+                pipe.log(f"  candidate {j} is the same code as candidate {dup}: not trained again")
+            else:
+                codes[j] = code
+        else:
+            rec["state"] = "invalid"
+        save_records()
+    run.stage(n, "generate")["valid"] = sum(1 for r in by_j.values() if r.get("valid"))
+    run.save()
     if not codes:
         raise RunError(f"none of the {k} candidates of iteration {n} produced a valid reward")
 
@@ -485,7 +491,7 @@ def run_candidates(pipe: Any, run: Run, n: int) -> None:
                            candidates=k):
         for j in sorted(codes):
             rec = by_j[j]
-            if rec.get("state") == "done":
+            if rec.get("state") in ("done", "failed"):  # kept from before a resume (a failure is deterministic)
                 continue
             c = _candidate(run, n, j)
             try:

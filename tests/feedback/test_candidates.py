@@ -54,3 +54,38 @@ def test_two_candidates_the_better_one_is_kept_and_all_are_recorded(tmp_path, pe
     # a later `t2r eval`-style re-evaluation uses the winner's policy in iter-N/
     out = t2r.evaluate(res.id, episodes=1)
     assert 0.0 <= out.success_rate <= 1.0
+
+
+def test_an_interrupted_candidate_iteration_resumes_and_keeps_finished_candidates(tmp_path, pendulum):
+    from feedback_helpers import tree_hashes
+
+    session = write_session(tmp_path / "session.json", [REWARD_1, REWARD_2])
+    seen: list[str] = []
+
+    def log(msg: str) -> None:  # Ctrl-C while candidate 2 trains, after its checkpoint at step 128
+        seen.append(msg)
+        if any("candidate 2: train" in m for m in seen) and msg.strip().startswith("step      256"):
+            raise KeyboardInterrupt
+
+    t2r = api(tmp_path, session, log=log)
+    try:
+        t2r.refine(TASK, iterations=0, candidates=2)
+        raise AssertionError("the interruption did not happen")
+    except KeyboardInterrupt:
+        pass
+    run_dir = next((tmp_path / "runs").iterdir())
+    data = json.loads((run_dir / "run.json").read_text())
+    assert data["state"] == "interrupted" and data["iterations"][0]["stages"]["generate"]["state"] != "done"
+    assert [r["state"] for r in data["iterations"][0]["candidate_results"]] == ["done", "pending"]
+    cand1 = tree_hashes(run_dir / "iter-1" / "cand-1")
+
+    res = api(tmp_path, session).resume(run_dir.name)  # a fresh process would do the same (t2r run --resume)
+    assert res.state == "done"
+    data = json.loads((run_dir / "run.json").read_text())
+    it = data["iterations"][0]
+    assert [r["state"] for r in it["candidate_results"]] == ["done", "done"]
+    assert tree_hashes(run_dir / "iter-1" / "cand-1") == cand1  # the finished candidate was not redone
+    cand2 = json.loads((run_dir / "iter-1" / "cand-2" / "candidate.json").read_text())
+    assert cand2["iterations"][0]["seeds"]["0"]["resumed_from"] == 128  # continued from its checkpoint
+    assert it["chosen"] == choose_best(it["candidate_results"])["j"]
+    assert all(it["stages"][s]["state"] == "done" for s in it["stages"])
