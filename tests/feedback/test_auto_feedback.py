@@ -110,3 +110,11 @@ def test_auto_feedback_iteration_prompt_carries_per_term_statistics(tmp_path, pe
     assert data["iterations"][1]["automatic"] is True
     html = (run_dir / "report.html").read_text()
     assert "Reward terms" in html and "Automatic feedback" in html and "Reward diff: iteration 1 → 2" in html
+
+    # then a person: Text2Reward.feedback appends iteration 3 (a fresh replay session: its first reply again)
+    res3 = t2r.feedback(res.id, text="Hold it at the top.", description="It swings but never stays up.")
+    assert res3.iteration == 3 and res3.state == "done"
+    prompt3 = (run_dir / "iter-3" / "prompt.md").read_text()
+    assert '"hold_bonus": hold_bonus' in prompt3  # iteration 2's code is the previous one now
+    assert "What we saw: It swings but never stays up." in prompt3 and "Hold it at the top." in prompt3
+    assert "Max: " not in prompt3  # human feedback is the paper's prompt, without the statistics

@@ -56,6 +56,11 @@ def test_human_feedback_starts_iteration_2_with_the_papers_prompt(tmp_path, exam
     assert "What was seen:</b> It swings up but falls over right after." in html
     assert "hold_bonus = 1.0 if upright &gt; 0.95 else 0.0" in html
 
+    # what automatic feedback would tell the LLM about iteration 1
+    p = t2r(["terms", first["id"], "--iteration", "1"], tmp_path, example_plugin_path)
+    assert p.returncode == 0, p.stderr
+    assert "- balance_bonus: [0, 0, 0], Max: 0, Mean: 0, Min: 0 (constant: it never changed)" in p.stdout
+
     # no text and no --auto is a usage error, not a silent iteration
     p = t2r(["feedback", first["id"]], tmp_path, example_plugin_path)
     assert p.returncode == 2 and "--text" in p.stderr
