@@ -694,8 +694,10 @@ def _rewrite_returns(tree: Any) -> None:
     ast.fix_missing_locations(tree)
 
 
-def _rebuild(code: str, batched: bool, call_timeout: float | None, abstraction: Any) -> RewardFunction:
-    return compile_reward(code, batched=batched, call_timeout=call_timeout, abstraction=abstraction)
+def _rebuild(code: str, batched: bool, call_timeout: float | None, abstraction: Any,
+             capture_terms: bool = False) -> RewardFunction:
+    return compile_reward(code, batched=batched, call_timeout=call_timeout, abstraction=abstraction,
+                          capture_terms=capture_terms)
 
 
 class RewardFunction:
@@ -739,7 +741,7 @@ class RewardFunction:
 
     def __reduce__(self) -> Any:
         abst = self.abstraction if isinstance(self.abstraction, str | type(None)) else None
-        return (_rebuild, (self.code, self.batched, self.call_timeout, abst))
+        return (_rebuild, (self.code, self.batched, self.call_timeout, abst, _CAPTURE_FN in self._namespace))
 
     def __repr__(self) -> str:
         return f"<RewardFunction batched={self.batched} timeout={self.call_timeout}>"

@@ -28,6 +28,14 @@ def test_capture_terms_hands_back_scalar_locals_and_keeps_returned_dicts():
     # the scalar locals, without self/action, the literal weight w_velocity or arrays
     assert set(terms) == {"angle", "velocity", "upright", "torque_cost", "balance_bonus", "reward"}
     assert terms["angle"] == 0.3 and terms["balance_bonus"] == 0.0
+    import pickle
+
+    again = pickle.loads(pickle.dumps(captured))  # a captured reward stays captured in another process
+    again(_View(), a)
+    assert again.last_terms == terms
+    plain_again = pickle.loads(pickle.dumps(plain))
+    plain_again(_View(), a)
+    assert plain_again.last_terms is None
     explicit = compile_reward(REWARD_2, capture_terms=True)
     explicit(_View(), a)
     assert set(explicit.last_terms) == {"upright", "hold_bonus", "spin"}  # the code's own dict wins
