@@ -36,12 +36,14 @@ def _show(res: Any, *, err: bool = False) -> None:
         click.echo(line, err=err)
 
 
-def _ask(res: Any) -> Any:
+def _ask(res: Any, err: bool = False) -> Any:
+    """The two questions of the interactive loop (on stderr with --json); None at the end of input."""
     from t2r_core.feedback import Asked
 
     try:
-        description = click.prompt("What did you see? (description; empty: none)", default="", show_default=False)
-        text = click.prompt("Feedback for the next reward (empty: stop)", default="", show_default=False)
+        description = click.prompt("What did you see? (description; empty: none)", default="", show_default=False,
+                                   err=err)
+        text = click.prompt("Feedback for the next reward (empty: stop)", default="", show_default=False, err=err)
     except click.exceptions.Abort:  # end of input
         click.echo("")
         return None
@@ -62,7 +64,8 @@ def run_refined(pipe: Any, run: Any, *, as_json: bool, interactive: bool = False
     res = _execute(pipe, run, as_json)
     _show(res, err=as_json)
     if interactive:
-        res = refine(pipe, str(run.path), iterations=10_000, candidates=candidates, ask=_ask,
+        res = refine(pipe, str(run.path), iterations=10_000, candidates=candidates,
+                     ask=lambda r: _ask(r, err=as_json),
                      on_result=lambda r: _show(r, err=as_json))
     if auto_feedback:
         res = refine(pipe, str(run.path), iterations=auto_feedback, auto=True, candidates=candidates,
