@@ -38,7 +38,10 @@ def register(cli: click.Group) -> None:
             return
         rows = []
         for p in infos:
-            regs = "; ".join(f"{k}: {', '.join(v)}" for k, v in p.to_dict()["registers"].items())
+            regs = "; ".join(
+                f"{k}: {len(v)}" if k == "tasks" and len(v) > 3 else f"{k}: {', '.join(v)}"
+                for k, v in p.to_dict()["registers"].items()
+            )
             rows.append([p.name, f"{p.distribution} {p.version}", ", ".join(p.hooks), regs, p.status])
         _table("text2reward plugins", ["name", "distribution", "hooks", "registers", "status"], rows)
 
