@@ -18,7 +18,7 @@ def compute_dense_reward(self, action) -> float:
     # the front-right corner (their hips) moves the support under the body's centre
     support = -0.5 * abs(robot.front_left.hip.angle + 0.5) - 0.5 * abs(robot.back_right.hip.angle - 0.5)
     # stay in place, steady and level
-    stay = -2.0 * drift - float(np.linalg.norm(torso.velocity))
+    stay = -5.0 * drift - 2.0 * float(np.linalg.norm(torso.velocity))
     level = torso.up_z
     effort = -0.01 * float(np.dot(action, action))
     return 1.0 + track + support + stay + level + effort
