@@ -46,12 +46,13 @@ def example_plugin_path(tmp_path_factory) -> Path:
 @pytest.fixture
 def with_example_plugin(example_plugin_path, monkeypatch):
     """Make the example plugin importable and discoverable in this process; yields the registry."""
-    from t2r_core.plugins import get_registry, reset_registry
+    from t2r_core import plugins
 
+    old = plugins._registry
     monkeypatch.syspath_prepend(str(example_plugin_path))
-    reset_registry()
-    yield get_registry()
-    reset_registry()
+    plugins.reset_registry()
+    yield plugins.get_registry()
+    plugins._registry = old  # give back whatever registry the surrounding fixtures had
 
 
 def run_t2r(*args: str, env: dict[str, str] | None = None, cwd: Path | None = None, pythonpath: list[Path] = (),

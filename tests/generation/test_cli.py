@@ -3,22 +3,12 @@
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
 from gen_toyenv import EXPERT
 
-
-def run_t2r(*args: str, env: dict[str, str], cwd: Path) -> subprocess.CompletedProcess:
-    """The real CLI in a subprocess (``python -m t2r_core``)."""
-    e = {**os.environ, **env}
-    return subprocess.run(
-        [sys.executable, "-m", "t2r_core", *args], capture_output=True, text=True, env=e, cwd=cwd, timeout=300
-    )
+from tests.conftest import run_t2r
 
 
 @pytest.fixture
@@ -92,21 +82,19 @@ def test_validate_exit_codes_and_json(cli, tmp_path):
     assert r.exit_code == 1 and json.loads(r.output)["error_type"] == "no_code"
 
 
-def test_real_console_script_on_an_installed_plugin(tmp_path):
-    from t2r_core.plugins import get_registry
-
-    if "pendulum/swing-up" not in get_registry().tasks:
-        pytest.skip("the example pendulum plugin is not installed")
+def test_real_console_script_on_an_installed_plugin(tmp_path, with_example_plugin, example_plugin_path):
     from t2r_pendulum.plugin import EXPERT_REWARD
 
     f = tmp_path / "r.py"
     f.write_text(EXPERT_REWARD)
     env = {"T2R_RETRIEVER__NAME": "lexical", "T2R_RETRIEVER__PATH": str(tmp_path / "pool")}
-    r = run_t2r("validate", "pendulum/swing-up", str(f), "--json", env=env, cwd=tmp_path)
+    r = run_t2r("validate", "pendulum/swing-up", str(f), "--json", env=env, cwd=tmp_path,
+                pythonpath=[example_plugin_path])
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["valid"] is True
     f.write_text("import os\n" + EXPERT_REWARD)
-    r = run_t2r("validate", "pendulum/swing-up", str(f), "--json", env=env, cwd=tmp_path)
+    r = run_t2r("validate", "pendulum/swing-up", str(f), "--json", env=env, cwd=tmp_path,
+                pythonpath=[example_plugin_path])
     assert r.returncode == 1 and json.loads(r.stdout)["error_type"] == "forbidden"
 
 

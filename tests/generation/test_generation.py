@@ -84,7 +84,7 @@ def test_prompt_follows_the_paper_structure(cfg):
     assert "Here are some examples" not in user
 
 
-def test_default_reward_parts_without_extras(cfg):
+def test_default_reward_parts_without_extras(cfg, with_example_plugin):
     user = build_prompt("pendulum/swing-up", config=cfg, few_shot=0)[1]["content"]
     assert "1. the distance between the robot (or its end-effector) and the target object" in user
     assert "3. regularization of the robot's action" in user
