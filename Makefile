@@ -31,6 +31,7 @@ $(STAMP): $(PY) pyproject.toml $(addsuffix pyproject.toml,$(DISTS))
 install: $(STAMP)
 
 test: $(STAMP)
+	$(VENV)/bin/ruff check .
 	$(PY) -m pytest -q -p no:cacheprovider tests
 
 lint: $(STAMP)
