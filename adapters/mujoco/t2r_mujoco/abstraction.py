@@ -40,6 +40,8 @@ KNOWLEDGE: dict[str, str] = {
         "- The Ant's torso is level when up_z is 1; roll, pitch and yaw are from its quaternion (w, x, y, z).\n"
         "- Legs are named by position: front = +x, left = +y. A leg's foot is lifted by reducing |ankle.angle| "
         "(towards 0.52) and pushed down by increasing it (towards 1.22); hips swing legs horizontally.\n"
+        "- On three legs the Ant tips towards the lifted one: to raise a foot, first swing the other legs' "
+        "hips so their feet move under the body's centre (towards the lifted leg's corner).\n"
         "- Torso height: 0.75 at reset, about 0.62 standing on straightened legs, about 0.37 resting "
         "with the ankles relaxed."
     ),
