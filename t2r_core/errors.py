@@ -11,7 +11,6 @@ __all__ = [
     "ConfigError",
     "UnknownNameError",
     "DuplicateNameError",
-    "PluginError",
     "RewardCodeError",
     "LLMError",
     "RunError",
@@ -80,12 +79,6 @@ class DuplicateNameError(T2RError):
 
     exit_code = 2
     kind = "duplicate_name"
-
-
-class PluginError(T2RError):
-    """A plugin failed to import or raised in a hook."""
-
-    kind = "plugin"
 
 
 class RewardCodeError(T2RError):

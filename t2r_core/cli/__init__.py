@@ -33,7 +33,6 @@ class State:
 
     def __init__(self, config_path: str | None) -> None:
         self.config_path = config_path
-        self._config = None
 
     def config(self, overrides: dict[str, Any] | None = None):
         from t2r_core.config import load_config
